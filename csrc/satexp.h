@@ -1,0 +1,272 @@
+/*
+ * satexp.h -- the one public header of the satexp simulation core.
+ *
+ * A clean C99 port of the simulator of W. Gao, "Intelligent Control of
+ * Nonlinear Systems with Actuator Saturation Using Neural Networks" (2005),
+ * Appendix A, generalised to every plant of the dissertation:
+ *
+ *   SX_PLANT_PENDULUM  pendulum-type Brunovsky system (3.30), Ch. 3
+ *   SX_PLANT_TWOLINK   planar two-link arm with disturbance (4.1),(4.27), Ch. 4
+ *   SX_PLANT_FLEXIBLE  flexible link, slow rigid + fast flexible subsystems
+ *                      (6.6)-(6.8) with the numbers of Appendix A, Ch. 6
+ *
+ * Data path (one sample, the S-function stages of Ch. 5, Table 5.1):
+ *   reference -> tracking law (3.9)/(4.7) -> NN compensator (3.11)/(4.10)
+ *   -> actuator (1.1),(1.2) -> plant;  fast loop (6.30) for the flexible link.
+ *   sx_sim_output()  = mdlOutputs:     compute every control from the current
+ *                                      state and hold it (zero-order hold);
+ *   sx_sim_advance() = mdlDerivatives: advance every continuous state (plant,
+ *                                      estimator, NN weights) by one RK4 step.
+ *
+ * Rules of the library:
+ *   - no globals, no static mutable state;
+ *   - no malloc anywhere: the caller owns every buffer (the sx_sim struct,
+ *     the work buffer of sx_sim_work_len() doubles, the first-layer weights
+ *     and every signal column);
+ *   - every function that can fail returns an sx_status; sx_strerror() turns
+ *     a code into a message;
+ *   - every public symbol starts with sx_ / SX_.
+ *
+ * Matrix storage is row-major throughout.  V is [n_in x L] so that the
+ * hidden pre-activation is V^T x + v0 (2.6); W is [(L+1) x n_out], row 0
+ * multiplying the bias entry sigma_0 = 1 (Ch. 2, Definition 3).
+ */
+#ifndef SATEXP_H
+#define SATEXP_H
+
+#ifdef __cplusplus
+extern "C" {
+#endif
+
+#define SX_VERSION "0.1.0"
+
+#define SX_MAX_J 2 /* joints / tracked outputs */
+#define SX_MAX_X 4 /* plant states (2 per joint) */
+#define SX_NF 4    /* fast states zeta = [zeta1 (2), zeta2 (2)] (6.7) */
+
+/* ---------------------------------------------------------------- status */
+typedef enum sx_status {
+    SX_OK = 0,
+    SX_E_NULL = 1,     /* a required pointer is NULL */
+    SX_E_PARAM = 2,    /* a parameter is out of its domain */
+    SX_E_SIZE = 3,     /* a buffer or dimension does not match */
+    SX_E_PLANT = 4,    /* unknown plant kind */
+    SX_E_LAW = 5,      /* tracking law not available for this plant */
+    SX_E_DIVERGED = 6, /* a state became NaN/Inf or left the bound */
+    SX_E_STATE = 7     /* call out of order (advance before output) */
+} sx_status;
+
+/* Message for a status code; never NULL, static storage. */
+const char *sx_strerror(int status);
+
+/* ------------------------------------------------------------- linalg */
+/* Small dense operations, row-major, no allocation. */
+void sx_mat_vec(const double *A, int m, int n, const double *x, double *y);  /* y = A x,   A [m x n] */
+void sx_mat_tvec(const double *A, int m, int n, const double *x, double *y); /* y = A^T x, A [m x n] */
+void sx_mat_mul(const double *A, int m, int n, const double *B, int p, double *C); /* C[m x p] = A[m x n] B[n x p] */
+void sx_mat_sub(const double *A, const double *B, int m, int n, double *C);   /* C = A - B */
+double sx_vec_dot(const double *a, const double *b, int n);
+double sx_vec_norm(const double *a, int n); /* Euclidean; Frobenius of a flattened matrix (2.2) */
+int sx_mat_inv2(const double *A, double *Ainv); /* 2x2 inverse; SX_E_PARAM if singular */
+
+/* ---------------------------------------------------------------- RK4 */
+/* Right-hand side in the CVODE style: xdot = f(t, x); returns a status. */
+typedef int (*sx_rhs)(double t, const double *x, double *xdot, void *user_data);
+
+/* One classical 4th-order Runge-Kutta step of size h on x[n], in place.
+ * work: caller-owned, length 3*n doubles.  No malloc. */
+int sx_rk4_step(sx_rhs f, double t, double h, int n, double *x, double *work, void *user_data);
+
+/* ----------------------------------------------------------- actuator */
+typedef struct sx_actuator {
+    double tau_max; /* upper limit, (1.1) */
+    double tau_min; /* lower limit, (1.1); tau_min < tau_max, asymmetric allowed */
+    double slope;   /* m of (1.1), > 0 */
+} sx_actuator;
+
+double sx_act_sat(const sx_actuator *a, double u);   /* tau = sat(u), (1.1) */
+double sx_act_delta(const sx_actuator *a, double u); /* delta = tau - u, (1.2) */
+
+/* ------------------------------------------------------------ 2-layer NN */
+/* sigma = [1, s(V^T x + v0)] with the logistic s, (2.6) and Definition 3.
+ * V [n_in x L], v0 [L], x [n_in], sigma [L+1]. */
+void sx_nn_sigma(const double *V, const double *v0, int n_in, int L, const double *x, double *sigma);
+/* y = W^T sigma, W [(L+1) x m], (2.6)/(3.13). */
+void sx_nn_output(const double *W, int L, int m, const double *sigma, double *y);
+/* Tuning law in the common form of (3.18), (4.15)/(6.23) and (6.35):
+ *   Wdot = sigma a^T - c W,
+ * a [m] the held learning signal, c >= 0 the held e-modification factor. */
+void sx_nn_wdot(const double *W, int L, int m, const double *sigma, const double *a, double c, double *Wdot);
+
+/* --------------------------------------------------------------- params */
+typedef enum sx_plant_kind {
+    SX_PLANT_PENDULUM = 1,
+    SX_PLANT_TWOLINK = 2,
+    SX_PLANT_FLEXIBLE = 3
+} sx_plant_kind;
+
+typedef enum sx_law_kind {
+    SX_LAW_BRUNOVSKY = 1, /* (3.3)-(3.5),(3.9),(3.11),(3.17),(3.18); e = x - xd */
+    SX_LAW_LAGRANGE = 2   /* (4.2),(4.3),(4.7),(4.10),(4.14),(4.15); e = qd - q */
+} sx_law_kind;
+
+typedef struct sx_nn_params {
+    int on;       /* feed the NN output forward and tune W; 0 = PD-only case */
+    int emod;     /* e-modification term on/off */
+    int n_in;     /* input layer size (fixed by the plant; checked) */
+    int n_hidden; /* L, hidden layer size >= 1 */
+    double S;     /* learning rate S (3.18)/(4.15)/(6.23), Gamma (6.35) */
+    double k;     /* e-modification gain k (3.18)/(4.15)/(6.23), h (6.35) */
+} sx_nn_params;
+
+typedef struct sx_params {
+    int plant; /* sx_plant_kind */
+    int law;   /* sx_law_kind */
+    double dt; /* sampling interval = RK4 step, Sec. 3.5 / Appendix A time_step */
+    sx_actuator act;
+
+    /* pendulum (3.30): x2dot = -a x1^3 - b x2 + g tau */
+    double pend_a, pend_b, pend_g;
+    /* two-link arm, Sec. 4.4 (4.25), point masses at the link ends */
+    double m1, m2, l1, l2;
+    /* disturbance (4.27): tau_d = [amp0 sin(omega t), amp1 cos(omega t)] */
+    double td_amp[2], td_omega;
+    /* flexible link, slow subsystem (Appendix A flexibleR_dyn):
+     * qdd_r = -flex_d qd_r + flex_g tau */
+    double flex_d, flex_g;
+    /* fast subsystem (6.7) in epsilon-scaled coordinates */
+    double eps;          /* (6.46) */
+    double AF[16];       /* A_F [4x4] of (6.7)/(6.8) */
+    double BF[4];        /* B_F [4] */
+    double KffT_inv[4];  /* Ktilde_ff^{-1} [2x2] */
+    double Hff_inv[4];   /* Hbar_ff^{-1} [2x2] */
+    double Vfr[2];       /* Vbar_fr1 [2] (Appendix A VfrI_bar) */
+    double Bf[2];        /* Bbar_f1 [2] */
+
+    /* initial conditions */
+    double x0[SX_MAX_X];
+    double zeta0[SX_NF];
+    double zeta_hat0[SX_NF];
+    double uF0; /* u_F of the sample before t = 0 (NN_F input, Appendix A) */
+
+    /* tracking loop */
+    double Kv[SX_MAX_J];  /* Kv (diag) */
+    double lam[SX_MAX_J]; /* Lambda diag (4.3); Brunovsky: K = [lam[0], 1] (3.4) */
+    int fhat;             /* 1: fixed model estimate fhat (3.9)/(4.5); 0: fhat = 0 */
+    int robust;           /* robust term (3.17)/(4.14)/(6.22) on/off */
+    double fM, tauM;      /* its bounds */
+    sx_nn_params nn;      /* NN (Ch. 3/4) or NN_R (Ch. 6) */
+
+    /* fast loop (flexible link only) */
+    int fast_on;     /* apply u_F (6.30); 0: u_F = 0 */
+    double KF[SX_NF];/* K_F of (6.30) */
+    int robust_F;    /* robust term (6.34) on/off */
+    double epsM;     /* its bound */
+    int fast_err;    /* learning signal of (6.35): 0 = zeta (text), 1 = zeta_tilde (Appendix A) */
+    sx_nn_params nnf;/* NN_F */
+
+    int open_loop;   /* feedforward torque along the reference, no feedback (Sec. 6.6.2) */
+    double bound;    /* divergence bound on |plant state| and |zeta|; <= 0 disables */
+} sx_params;
+
+/* ------------------------------------------------------------- plants */
+/* Two-link arm of Sec. 4.4 (Lewis et al., point masses at the link ends):
+ *   M11 = (m1+m2) l1^2 + m2 l2^2 + 2 m2 l1 l2 cos q2
+ *   M12 = M21 = m2 l2^2 + m2 l1 l2 cos q2,   M22 = m2 l2^2
+ *   Vm  = m2 l1 l2 sin q2 [[-q2', -(q1'+q2')], [q1', 0]]
+ * so that M - 2Vm is skew-symmetric (Property 3).  q [2], qd [2], out [2x2]. */
+void sx_twolink_M(const sx_params *p, const double *q, double *M);
+void sx_twolink_Vm(const sx_params *p, const double *q, const double *qd, double *Vm);
+
+/* Sizes of one configuration (filled by sx_sim_sizes). */
+typedef struct sx_sizes {
+    int nj;      /* joints */
+    int nx;      /* plant states */
+    int nn_in;   /* NN input size  = 2*nx */
+    int nnf_in;  /* NN_F input size = 9 (flexible) or 0 */
+    int nw;      /* (L+1)*nj */
+    int nwf;     /* (LF+1) or 0 */
+    int nstate;  /* continuous state: plant + zeta + zeta_hat + W + WF */
+    int nref;    /* reference row: [yd, yd', yd''] = 3*nj */
+    int work_len;/* doubles the caller must provide to sx_sim_init */
+} sx_sizes;
+
+int sx_params_check(const sx_params *p);
+int sx_sim_sizes(const sx_params *p, sx_sizes *s);
+
+/* Every signal of one sample. */
+typedef struct sx_sample {
+    double t;
+    double x[SX_MAX_X], xd[SX_MAX_X], e[SX_MAX_X];
+    double r[SX_MAX_J], w[SX_MAX_J], v[SX_MAX_J], u[SX_MAX_J];
+    double tau[SX_MAX_J], delta[SX_MAX_J], nn_out[SX_MAX_J];
+    double nn_wnorm;
+    double zeta[SX_NF], zeta_hat[SX_NF], zeta_tilde[SX_NF];
+    double xi_bar[2], qf[2], qf_dot[2];
+    double w_F, v_F, u_F, tau_F, delta_F, nnf_out, nnf_wnorm;
+} sx_sample;
+
+/* Caller-provided signal columns, row-major [n_samples x width]; any may be
+ * NULL to skip it.  Widths: nx for x, xd, e; nj for r..nn_out; 1 for the
+ * scalars; nw for nn_W; 4 for zeta*; 2 for xi_bar, qf, qf_dot; nwf for nnf_W. */
+typedef struct sx_signals {
+    double *t;
+    double *x, *xd, *e;
+    double *r, *w, *v, *u, *tau, *delta, *nn_out, *nn_wnorm, *nn_W;
+    double *zeta, *zeta_hat, *zeta_tilde, *xi_bar, *qf, *qf_dot;
+    double *w_F, *v_F, *u_F, *tau_F, *delta_F, *nnf_out, *nnf_wnorm, *nnf_W;
+} sx_signals;
+
+/* The instance.  Caller allocates it; fields are private. */
+typedef struct sx_sim {
+    sx_params p;
+    sx_sizes z;
+    const double *V, *v0, *VF, *vF0; /* caller-owned first layers */
+    double *state;  /* [nstate] */
+    double *rkw;    /* [3*nstate] */
+    double *sigma;  /* [L+1]  */
+    double *sigmaF; /* [LF+1] */
+    double AS[16];  /* A_S = A_F - B_F K_F (6.32) */
+    long k;         /* sample index; t = k*dt */
+    double uF_prev;
+    int held;       /* output computed for sample k */
+    /* held inputs of the right-hand side (zero-order hold over one step) */
+    double h_tau[SX_MAX_J], h_tauF, h_uest, h_a[SX_MAX_J], h_c, h_aF, h_cF;
+    sx_sample cur;
+} sx_sim;
+
+/* mdlInitializeSizes + mdlInitializeConditions.
+ * work: work_len doubles.  V [nn_in x L], v0 [L]; VF [9 x LF], vF0 [LF]
+ * (flexible only, else may be NULL).  The pointers must outlive sim.
+ * Calls sx_sim_reset(sim, NULL, NULL). */
+int sx_sim_init(sx_sim *sim, const sx_params *p, double *work, int work_len,
+                const double *V, const double *v0, const double *VF, const double *vF0);
+/* Back to t = 0 with the initial conditions of the params; W0 [nw] and
+ * WF0 [nwf] are the initial second-layer weights (NULL = zero, Sec. 3.4). */
+int sx_sim_reset(sx_sim *sim, const double *W0, const double *WF0);
+/* mdlOutputs: controls of the current sample from the current state and
+ * the reference row ref = [yd(nj), yd'(nj), yd''(nj)]; held until advance.
+ * out may be NULL; sx_sim_sample() returns the same values. */
+int sx_sim_output(sx_sim *sim, const double *ref, sx_sample *out);
+/* mdlDerivatives + integration: one RK4 step of dt; SX_E_DIVERGED if a
+ * state becomes non-finite or leaves the bound. */
+int sx_sim_advance(sx_sim *sim);
+/* output + advance. */
+int sx_sim_step(sx_sim *sim, const double *ref, sx_sample *out);
+/* Real-time use: overwrite the plant state with a measurement x[nx]. */
+int sx_sim_set_plant_state(sx_sim *sim, const double *x);
+const sx_sample *sx_sim_sample(const sx_sim *sim);
+const double *sx_sim_state(const sx_sim *sim);     /* continuous state [nstate] */
+const double *sx_sim_weights(const sx_sim *sim);   /* current W  [nw]  */
+const double *sx_sim_weights_F(const sx_sim *sim); /* current WF [nwf] or NULL */
+
+/* Whole run: n_samples samples at t = k*dt, k = 0..n_samples-1, advancing
+ * between them.  ref [n_samples x nref].  Writes every non-NULL column of sig
+ * and the count of samples written to *n_done (also on divergence, where the
+ * samples computed before it are kept). */
+int sx_sim_run(sx_sim *sim, long n_samples, const double *ref, const sx_signals *sig, long *n_done);
+
+#ifdef __cplusplus
+}
+#endif
+#endif /* SATEXP_H */

@@ -1,0 +1,180 @@
+/* sx_control.c -- the controllers: tracking laws and NN compensators.
+ *
+ * One call computes every control of one sample from the current state and
+ * the reference row, fills sim->cur and the held inputs of the right-hand
+ * side (zero-order hold over the next RK4 step, as in Appendix A).
+ *
+ *   sx_ctrl_brunovsky  Ch. 3 (and the slow loop of Ch. 6 as coded in
+ *                      Appendix A): (3.3)-(3.5), (3.9), (3.11), (3.13),
+ *                      (3.17), (3.18)
+ *   sx_ctrl_lagrange   Ch. 4: (4.2), (4.3), (4.5), (4.7), (4.10), (4.11),
+ *                      (4.14), (4.15)  [= (6.12), (6.13), (6.16), (6.19),
+ *                      (6.20), (6.22), (6.23) of Ch. 6]
+ *   sx_ctrl_fast       Ch. 6 fast loop: (6.30), (6.34), (6.35), (6.10)
+ */
+#include <math.h>
+#include "sx_internal.h"
+
+static double slow_f(const sx_params *p, const double *x)
+{
+    return p->plant == SX_PLANT_PENDULUM ? sx_pendulum_f(p, x) : sx_flex_slow_f(p, x);
+}
+
+static double slow_g(const sx_params *p)
+{
+    return p->plant == SX_PLANT_PENDULUM ? p->pend_g : p->flex_g;
+}
+
+static void actuate(sx_sim *sim, int j)
+{
+    sx_sample *s = &sim->cur;
+    s->tau[j] = sx_act_sat(&sim->p.act, s->u[j]);   /* (1.1) */
+    s->delta[j] = s->tau[j] - s->u[j];              /* (1.2) */
+    sim->h_tau[j] = s->tau[j];
+}
+
+void sx_ctrl_brunovsky(sx_sim *sim, const double *ref)
+{
+    const sx_params *p = &sim->p;
+    sx_sample *s = &sim->cur;
+    const double *x = sim->state;
+    const double *W = sim->state + SX_OFF_W(sim);
+    const int L = p->nn.n_hidden;
+    const double g = slow_g(p);
+    const double k1 = p->lam[0];
+    double fhat, Yd, xnn[4];
+
+    s->xd[0] = ref[0];                       /* x_d = [y_d, y_d'] (3.2) */
+    s->xd[1] = ref[1];
+    s->e[0] = x[0] - ref[0];                 /* e = x - x_d (3.3) */
+    s->e[1] = x[1] - ref[1];
+    s->r[0] = k1 * s->e[0] + s->e[1];        /* r = K^T e, K = [k1, 1] (3.4) */
+    fhat = p->fhat ? slow_f(p, x) : 0.0;     /* fixed estimate of f (3.10) */
+    Yd = -ref[2] + k1 * s->e[1];             /* Y_d = -y_d^(n) + k1 e2 (3.5) */
+    s->v[0] = p->robust ? -p->fM * sx_sign(s->r[0]) : 0.0;          /* (3.17) */
+    s->w[0] = (-fhat - Yd + s->v[0] - p->Kv[0] * s->r[0]) / g;      /* (3.9) */
+
+    xnn[0] = s->xd[0]; xnn[1] = s->xd[1];    /* x_NN = [x_d, e] (Sec. 3.3) */
+    xnn[2] = s->e[0]; xnn[3] = s->e[1];
+    sx_nn_sigma(sim->V, sim->v0, 4, L, xnn, sim->sigma);
+    if (p->nn.on) sx_nn_output(W, L, 1, sim->sigma, s->nn_out);     /* (3.13) */
+    else s->nn_out[0] = 0.0;
+    s->u[0] = s->w[0] - s->nn_out[0];        /* u = w - phi_hat (3.11) */
+    if (p->open_loop)                        /* feedforward along the reference */
+        s->u[0] = (ref[2] - slow_f(p, s->xd)) / g;
+    actuate(sim, 0);
+
+    /* (3.18): W' = S sigma r g - k S |r| W, held over the step */
+    sim->h_a[0] = p->nn.on ? p->nn.S * g * s->r[0] : 0.0;
+    sim->h_c = (p->nn.on && p->nn.emod) ? p->nn.k * p->nn.S * fabs(s->r[0]) : 0.0;
+}
+
+void sx_ctrl_lagrange(sx_sim *sim, const double *ref)
+{
+    const sx_params *p = &sim->p;
+    sx_sample *s = &sim->cur;
+    const double *x = sim->state;
+    const double *W = sim->state + SX_OFF_W(sim);
+    const int L = p->nn.n_hidden;
+    double xnn[8], M[4], Vm[4], a[2], b[2], Ma[2], Vb[2], fhat[2], nr;
+    int j;
+
+    for (j = 0; j < 2; j++) {
+        s->xd[j] = ref[j];                         /* q_d */
+        s->xd[2 + j] = ref[2 + j];                 /* q_d' */
+        s->e[j] = ref[j] - x[j];                   /* e = q_d - q (4.2) */
+        s->e[2 + j] = ref[2 + j] - x[2 + j];       /* e' */
+        s->r[j] = s->e[2 + j] + p->lam[j] * s->e[j]; /* r = e' + Lambda e (4.3) */
+    }
+    if (p->fhat) {                                 /* (4.5) with the model, G = 0 */
+        sx_twolink_M(p, x, M);
+        sx_twolink_Vm(p, x, x + 2, Vm);
+        for (j = 0; j < 2; j++) {
+            a[j] = ref[4 + j] + p->lam[j] * s->e[2 + j];
+            b[j] = ref[2 + j] + p->lam[j] * s->e[j];
+        }
+        sx_mat_vec(M, 2, 2, a, Ma);
+        sx_mat_vec(Vm, 2, 2, b, Vb);
+        fhat[0] = Ma[0] + Vb[0];
+        fhat[1] = Ma[1] + Vb[1];
+    } else {
+        fhat[0] = fhat[1] = 0.0;                   /* Sec. 4.4: fhat = 0 */
+    }
+    nr = sx_vec_norm(s->r, 2);
+    for (j = 0; j < 2; j++) {
+        /* (4.14): v = -(f_M + tau_M) r / ||r|| */
+        s->v[j] = (p->robust && nr > 0.0) ? -(p->fM + p->tauM) * s->r[j] / nr : 0.0;
+        s->w[j] = fhat[j] - s->v[j] + p->Kv[j] * s->r[j]; /* (4.7) */
+        xnn[j] = s->xd[j];                         /* x_NN = [q_d, q_d', e, e'] (Sec. 4.2) */
+        xnn[2 + j] = s->xd[2 + j];
+        xnn[4 + j] = s->e[j];
+        xnn[6 + j] = s->e[2 + j];
+    }
+    sx_nn_sigma(sim->V, sim->v0, 8, L, xnn, sim->sigma);
+    if (p->nn.on) sx_nn_output(W, L, 2, sim->sigma, s->nn_out); /* (4.11) */
+    else s->nn_out[0] = s->nn_out[1] = 0.0;
+    for (j = 0; j < 2; j++) s->u[j] = s->w[j] - s->nn_out[j]; /* (4.10) */
+    if (p->open_loop) {                            /* inverse dynamics along q_d */
+        sx_twolink_M(p, s->xd, M);
+        sx_twolink_Vm(p, s->xd, s->xd + 2, Vm);
+        sx_mat_vec(M, 2, 2, ref + 4, Ma);
+        sx_mat_vec(Vm, 2, 2, ref + 2, Vb);
+        s->u[0] = Ma[0] + Vb[0];
+        s->u[1] = Ma[1] + Vb[1];
+    }
+    actuate(sim, 0);
+    actuate(sim, 1);
+
+    /* (4.15): W' = -S sigma r^T - k S ||r|| W */
+    for (j = 0; j < 2; j++) sim->h_a[j] = p->nn.on ? -p->nn.S * s->r[j] : 0.0;
+    sim->h_c = (p->nn.on && p->nn.emod) ? p->nn.k * p->nn.S * nr : 0.0;
+}
+
+void sx_ctrl_fast(sx_sim *sim)
+{
+    const sx_params *p = &sim->p;
+    sx_sample *s = &sim->cur;
+    const double *zeta = sim->state + SX_OFF_Z(sim);
+    const double *zh = sim->state + SX_OFF_ZH(sim);
+    const double *WF = sim->state + SX_OFF_WF(sim);
+    const int LF = p->nnf.n_hidden;
+    const double e2 = p->eps * p->eps;
+    double xnn[9];
+    const double *err;
+    int i;
+
+    for (i = 0; i < 4; i++) {
+        s->zeta[i] = zeta[i];
+        s->zeta_hat[i] = zh[i];
+        s->zeta_tilde[i] = zeta[i] - zh[i];
+    }
+    /* flexible-mode outputs, Sec. 6.2 and (6.9): q_f = eps^2 (zeta1 + zeta_bar), q_f' = eps zeta2 */
+    sx_flex_xi_bar(p, sim->state[1], s->tau[0], s->xi_bar);
+    for (i = 0; i < 2; i++) {
+        s->qf[i] = e2 * (zeta[i] + s->xi_bar[i]);
+        s->qf_dot[i] = p->eps * zeta[2 + i];
+    }
+
+    for (i = 0; i < 4; i++) { xnn[i] = zeta[i]; xnn[4 + i] = s->zeta_tilde[i]; }
+    xnn[8] = sim->uF_prev;                 /* Appendix A x_NNF[8] = uF (previous sample) */
+    sx_nn_sigma(sim->VF, sim->vF0, 9, LF, xnn, sim->sigmaF);
+
+    if (p->fast_on && !p->open_loop) {
+        s->w_F = -sx_vec_dot(p->KF, zeta, 4);                                   /* -K_F zeta (6.30) */
+        s->v_F = p->robust_F ? sx_sign(sx_vec_dot(p->BF, zeta, 4)) * p->epsM : 0.0; /* (6.34) */
+        if (p->nnf.on) sx_nn_output(WF, LF, 1, sim->sigmaF, &s->nnf_out);
+        else s->nnf_out = 0.0;
+        s->u_F = s->w_F - s->nnf_out - s->v_F;                                  /* (6.30) */
+    } else {
+        s->w_F = s->v_F = s->nnf_out = s->u_F = 0.0;
+    }
+    s->tau_F = sx_act_sat(&p->act, s->u_F);   /* tau_F = sat(u_F) (6.10) */
+    s->delta_F = s->tau_F - s->u_F;
+    sim->h_tauF = s->tau_F;
+    sim->h_uest = s->u_F + s->nnf_out;        /* Appendix A: BF*(tauF + NNF) with tauF := uF */
+
+    /* (6.35) in t = eps*eta: W_F' = (1/eps)(Gamma sigma zeta^T B_F - h Gamma ||zeta|| W_F) */
+    err = p->fast_err ? s->zeta_tilde : zeta;
+    sim->h_aF = p->nnf.on ? p->nnf.S * sx_vec_dot(err, p->BF, 4) / p->eps : 0.0;
+    sim->h_cF = (p->nnf.on && p->nnf.emod) ? p->nnf.k * p->nnf.S * sx_vec_norm(err, 4) / p->eps : 0.0;
+}

@@ -1,0 +1,154 @@
+"""The signals of one run: names, shapes, component labels, units, block.
+
+This catalogue is the single description of what the engines write and what
+the recorder, the signals file and the metrics read.  Each signal belongs to a
+block of the diagram (Figs. 3.1, 4.1, 6.2), which is also its entity path in
+the Rerun recording: ``/<case>/<block>/<name>``.
+"""
+
+from __future__ import annotations
+
+from dataclasses import dataclass, field
+
+import numpy as np
+
+from .params import Params
+
+
+@dataclass(frozen=True)
+class SignalInfo:
+    """One signal column.
+
+    Attributes
+    ----------
+    name : str
+        Key in :attr:`SimResult.signals` and in the ``.npz`` file.
+    block : str
+        Block of the diagram: reference, plant, tracking, controller, actuator,
+        nn, fast, fast_nn.
+    entity : str
+        Entity name inside the block (Rerun path ``/<case>/<block>/<entity>``).
+    labels : tuple of str
+        Component names (one per column).
+    unit : str
+        Physical unit of every component.
+    doc : str
+        What it is, with its equation.
+    """
+
+    name: str
+    block: str
+    entity: str
+    labels: tuple[str, ...]
+    unit: str
+    doc: str
+
+    @property
+    def width(self) -> int:
+        """Number of columns."""
+        return len(self.labels)
+
+
+def _state_labels(p: Params, prefix: str) -> tuple[str, ...]:
+    if p.nj == 1:
+        return (f"{prefix}1", f"{prefix}2")
+    return (f"{prefix}1", f"{prefix}2", f"{prefix}1_dot", f"{prefix}2_dot")
+
+
+def catalogue(p: Params) -> list[SignalInfo]:
+    """Every signal of a run of ``p``, in engine order.
+
+    Parameters
+    ----------
+    p : Params
+
+    Returns
+    -------
+    list of SignalInfo
+    """
+    nj = p.nj
+    j = tuple(str(i + 1) for i in range(nj))
+    if p.plant == "pendulum":
+        xu, tu = "rad, rad/s", "N·m"
+    elif p.plant == "twolink":
+        xu, tu = "rad, rad/s", "N·m"
+    else:
+        xu, tu = "rad, rad/s", "N·m"
+    nw = (p.nn.n_hidden + 1) * nj
+    out = [
+        SignalInfo("xd", "reference", "xd", _state_labels(p, "xd"), xu, "desired state x_d (3.2) / [q_d, q_d']"),
+        SignalInfo("x", "plant", "x", _state_labels(p, "x"), xu, "plant state x (3.1) / [q, q'] (4.29)"),
+        SignalInfo("e", "tracking", "e", _state_labels(p, "e"), xu,
+                   "tracking error: e = x - x_d (3.3) for Brunovsky, e = q_d - q (4.2)/(6.12)"),
+        SignalInfo("r", "tracking", "r", tuple(f"r{i}" for i in j), "rad/s", "filtered error (3.4)/(4.3)/(6.13)"),
+        SignalInfo("w", "controller", "w", tuple(f"w{i}" for i in j), tu, "tracking law (3.9)/(4.7)/(6.16)"),
+        SignalInfo("v", "controller", "v", tuple(f"v{i}" for i in j), tu, "robust term (3.17)/(4.14)/(6.22)"),
+        SignalInfo("u", "controller", "u", tuple(f"u{i}" for i in j), tu, "command u = w - NN (3.11)/(4.10)/(6.19)"),
+        SignalInfo("tau", "actuator", "tau", tuple(f"tau{i}" for i in j), tu, "actuator output tau = sat(u) (1.1)"),
+        SignalInfo("delta", "actuator", "delta", tuple(f"delta{i}" for i in j), tu, "delta = tau - u (1.2)"),
+        SignalInfo("nn_out", "nn", "output", tuple(f"nn{i}" for i in j), tu, "NN output W^T sigma (3.13)/(4.11)/(6.20)"),
+        SignalInfo("nn_wnorm", "nn", "weight_norm", ("||W||_F",), "1", "Frobenius norm of W (2.2)"),
+        SignalInfo("nn_W", "nn", "weights", tuple(f"W[{i},{k}]" for i in range(p.nn.n_hidden + 1) for k in range(nj))
+                   [:nw], "1", "second-layer weights W, row-major [(L+1) x nj]"),
+    ]
+    if p.plant == "flexible":
+        nwf = p.nnf.n_hidden + 1
+        z = ("zeta1_1", "zeta1_2", "zeta2_1", "zeta2_2")
+        out += [
+            SignalInfo("zeta", "fast", "zeta", z, "1", "fast state zeta = [zeta1, zeta2] (6.7)"),
+            SignalInfo("zeta_hat", "fast", "zeta_hat", tuple(s + "_hat" for s in z), "1",
+                       "estimator state (Appendix A xFE, A_S of (6.32))"),
+            SignalInfo("zeta_tilde", "fast", "zeta_tilde", tuple(s + "_tilde" for s in z), "1",
+                       "zeta - zeta_hat (NN_F input, Sec. 6.5)"),
+            SignalInfo("xi_bar", "fast", "xi_bar", ("xi_bar1", "xi_bar2"), "1", "quasi-steady state zeta_bar (Sec. 6.2)"),
+            SignalInfo("qf", "fast", "qf", ("qf1", "qf2"), "1", "flexible modes q_f = eps^2 (zeta1 + zeta_bar) (6.9)"),
+            SignalInfo("qf_dot", "fast", "qf_dot", ("qf1_dot", "qf2_dot"), "1/s", "flexible mode rates eps zeta2"),
+            SignalInfo("w_F", "fast", "w_F", ("w_F",), tu, "fast stabiliser -K_F zeta (6.30)"),
+            SignalInfo("v_F", "fast", "v_F", ("v_F",), tu, "fast robust term (6.34)"),
+            SignalInfo("u_F", "fast", "u_F", ("u_F",), tu, "fast command (6.30)"),
+            SignalInfo("tau_F", "fast", "tau_F", ("tau_F",), tu, "fast actuator output sat(u_F) (6.10)"),
+            SignalInfo("delta_F", "fast", "delta_F", ("delta_F",), tu, "tau_F - u_F (6.10)"),
+            SignalInfo("nnf_out", "fast_nn", "output", ("nnF",), tu, "NN_F output W_F^T sigma (6.30)"),
+            SignalInfo("nnf_wnorm", "fast_nn", "weight_norm", ("||W_F||_F",), "1", "Frobenius norm of W_F"),
+            SignalInfo("nnf_W", "fast_nn", "weights", tuple(f"WF[{i}]" for i in range(nwf)), "1",
+                       "NN_F second-layer weights W_F [(LF+1)]"),
+        ]
+    return out
+
+
+SIGNAL_NAMES_BASE = ("x", "xd", "e", "r", "w", "v", "u", "tau", "delta", "nn_out", "nn_wnorm", "nn_W")
+SIGNAL_NAMES_FAST = ("zeta", "zeta_hat", "zeta_tilde", "xi_bar", "qf", "qf_dot", "w_F", "v_F", "u_F",
+                     "tau_F", "delta_F", "nnf_out", "nnf_wnorm", "nnf_W")
+
+
+@dataclass
+class SimResult:
+    """Output of one engine run.
+
+    Attributes
+    ----------
+    t : ndarray, shape (n,)
+        Sample times k*dt of the samples computed (n <= planned samples).
+    signals : dict of str to ndarray
+        Every signal of :func:`catalogue`, shape (n,) for width 1 else (n, width).
+    status : str
+        ``"ok"`` or ``"diverged"``.
+    message : str
+        Empty, or what went wrong and when.
+    engine : str
+        ``"c"`` or ``"python"``.
+    weights_final : dict of str to ndarray
+        Final W (and WF).
+    """
+
+    t: np.ndarray
+    signals: dict[str, np.ndarray]
+    status: str = "ok"
+    message: str = ""
+    engine: str = "c"
+    weights_final: dict[str, np.ndarray] = field(default_factory=dict)
+
+    @property
+    def n(self) -> int:
+        """Number of samples computed."""
+        return int(self.t.shape[0])
