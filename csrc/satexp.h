@@ -97,6 +97,12 @@ void sx_nn_output(const double *W, int L, int m, const double *sigma, double *y)
  *   Wdot = sigma a^T - c W,
  * a [m] the held learning signal, c >= 0 the held e-modification factor. */
 void sx_nn_wdot(const double *W, int L, int m, const double *sigma, const double *a, double c, double *Wdot);
+/* One classical RK4 step of size h of that law, in place.  With sigma, a, c
+ * held over the step the law is linear with constant coefficients, and RK4
+ * reduces exactly to  W += h P(ch) (sigma a^T - c W),
+ *   P(z) = 1 - z/2 + z^2/6 - z^3/24,
+ * which is what is computed (about 10x fewer operations than four stages). */
+void sx_nn_rk4(double *W, int L, int m, const double *sigma, const double *a, double c, double h);
 
 /* --------------------------------------------------------------- params */
 typedef enum sx_plant_kind {
@@ -227,6 +233,8 @@ typedef struct sx_sim {
     double *sigma;  /* [L+1]  */
     double *sigmaF; /* [LF+1] */
     double AS[16];  /* A_S = A_F - B_F K_F (6.32) */
+    double KH[4];   /* Ktilde_ff^{-1} Hbar_ff^{-1}, for zeta_bar */
+    double wnorm0, wfnorm0; /* ||W0||_F, ||WF0||_F */
     long k;         /* sample index; t = k*dt */
     double uF_prev;
     int held;       /* output computed for sample k */

@@ -54,11 +54,13 @@ void sx_ctrl_brunovsky(sx_sim *sim, const double *ref)
     s->v[0] = p->robust ? -p->fM * sx_sign(s->r[0]) : 0.0;          /* (3.17) */
     s->w[0] = (-fhat - Yd + s->v[0] - p->Kv[0] * s->r[0]) / g;      /* (3.9) */
 
-    xnn[0] = s->xd[0]; xnn[1] = s->xd[1];    /* x_NN = [x_d, e] (Sec. 3.3) */
-    xnn[2] = s->e[0]; xnn[3] = s->e[1];
-    sx_nn_sigma(sim->V, sim->v0, 4, L, xnn, sim->sigma);
-    if (p->nn.on) sx_nn_output(W, L, 1, sim->sigma, s->nn_out);     /* (3.13) */
-    else s->nn_out[0] = 0.0;
+    s->nn_out[0] = 0.0;
+    if (p->nn.on) {
+        xnn[0] = s->xd[0]; xnn[1] = s->xd[1];    /* x_NN = [x_d, e] (Sec. 3.3) */
+        xnn[2] = s->e[0]; xnn[3] = s->e[1];
+        sx_nn_sigma(sim->V, sim->v0, 4, L, xnn, sim->sigma);
+        sx_nn_output(W, L, 1, sim->sigma, s->nn_out);                 /* (3.13) */
+    }
     s->u[0] = s->w[0] - s->nn_out[0];        /* u = w - phi_hat (3.11) */
     if (p->open_loop)                        /* feedforward along the reference */
         s->u[0] = (ref[2] - slow_f(p, s->xd)) / g;
@@ -110,9 +112,11 @@ void sx_ctrl_lagrange(sx_sim *sim, const double *ref)
         xnn[4 + j] = s->e[j];
         xnn[6 + j] = s->e[2 + j];
     }
-    sx_nn_sigma(sim->V, sim->v0, 8, L, xnn, sim->sigma);
-    if (p->nn.on) sx_nn_output(W, L, 2, sim->sigma, s->nn_out); /* (4.11) */
-    else s->nn_out[0] = s->nn_out[1] = 0.0;
+    s->nn_out[0] = s->nn_out[1] = 0.0;
+    if (p->nn.on) {
+        sx_nn_sigma(sim->V, sim->v0, 8, L, xnn, sim->sigma);
+        sx_nn_output(W, L, 2, sim->sigma, s->nn_out);                 /* (4.11) */
+    }
     for (j = 0; j < 2; j++) s->u[j] = s->w[j] - s->nn_out[j]; /* (4.10) */
     if (p->open_loop) {                            /* inverse dynamics along q_d */
         sx_twolink_M(p, s->xd, M);
@@ -149,21 +153,22 @@ void sx_ctrl_fast(sx_sim *sim)
         s->zeta_tilde[i] = zeta[i] - zh[i];
     }
     /* flexible-mode outputs, Sec. 6.2 and (6.9): q_f = eps^2 (zeta1 + zeta_bar), q_f' = eps zeta2 */
-    sx_flex_xi_bar(p, sim->state[1], s->tau[0], s->xi_bar);
+    sx_flex_xi_bar(p, sim->KH, sim->state[1], s->tau[0], s->xi_bar);
     for (i = 0; i < 2; i++) {
         s->qf[i] = e2 * (zeta[i] + s->xi_bar[i]);
         s->qf_dot[i] = p->eps * zeta[2 + i];
     }
 
-    for (i = 0; i < 4; i++) { xnn[i] = zeta[i]; xnn[4 + i] = s->zeta_tilde[i]; }
-    xnn[8] = sim->uF_prev;                 /* Appendix A x_NNF[8] = uF (previous sample) */
-    sx_nn_sigma(sim->VF, sim->vF0, 9, LF, xnn, sim->sigmaF);
-
+    if (p->nnf.on) {
+        for (i = 0; i < 4; i++) { xnn[i] = zeta[i]; xnn[4 + i] = s->zeta_tilde[i]; }
+        xnn[8] = sim->uF_prev;             /* Appendix A x_NNF[8] = uF (previous sample) */
+        sx_nn_sigma(sim->VF, sim->vF0, 9, LF, xnn, sim->sigmaF);
+    }
     if (p->fast_on && !p->open_loop) {
         s->w_F = -sx_vec_dot(p->KF, zeta, 4);                                   /* -K_F zeta (6.30) */
         s->v_F = p->robust_F ? sx_sign(sx_vec_dot(p->BF, zeta, 4)) * p->epsM : 0.0; /* (6.34) */
+        s->nnf_out = 0.0;
         if (p->nnf.on) sx_nn_output(WF, LF, 1, sim->sigmaF, &s->nnf_out);
-        else s->nnf_out = 0.0;
         s->u_F = s->w_F - s->nnf_out - s->v_F;                                  /* (6.30) */
     } else {
         s->w_F = s->v_F = s->nnf_out = s->u_F = 0.0;

@@ -16,7 +16,7 @@ int sx_twolink_rhs(const sx_params *p, double t, const double *x, const double *
 double sx_flex_slow_f(const sx_params *p, const double *x);
 void sx_flex_slow_rhs(const sx_params *p, const double *x, const double *tau, double *xdot);
 void sx_flex_fast_rhs(const sx_params *p, const double *A, const double *zeta, double input, double *zdot);
-void sx_flex_xi_bar(const sx_params *p, double qr_dot, double tau, double *xi);
+void sx_flex_xi_bar(const sx_params *p, const double *KH, double qr_dot, double tau, double *xi);
 
 /* controllers (sx_control.c): the output stage of one sample */
 void sx_ctrl_brunovsky(sx_sim *sim, const double *ref);

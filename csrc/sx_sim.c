@@ -82,6 +82,7 @@ int sx_sim_init(sx_sim *sim, const sx_params *p, double *work, int work_len,
     for (i = 0; i < 4; i++)
         for (j = 0; j < 4; j++)
             sim->AS[i * 4 + j] = p->AF[i * 4 + j] - p->BF[i] * p->KF[j];
+    sx_mat_mul(p->KffT_inv, 2, 2, p->Hff_inv, 2, sim->KH);
     return sx_sim_reset(sim, NULL, NULL);
 }
 
@@ -101,6 +102,8 @@ int sx_sim_reset(sx_sim *sim, const double *W0, const double *WF0)
         if (WF0) memcpy(s + SX_OFF_WF(sim), WF0, sizeof(double) * (size_t)sim->z.nwf);
     }
     if (W0) memcpy(s + SX_OFF_W(sim), W0, sizeof(double) * (size_t)sim->z.nw);
+    sim->wnorm0 = sx_vec_norm(s + SX_OFF_W(sim), sim->z.nw);
+    sim->wfnorm0 = sim->z.nnf_in ? sx_vec_norm(s + SX_OFF_WF(sim), sim->z.nwf) : 0.0;
     sim->k = 0;
     sim->uF_prev = sim->p.uF0;
     sim->held = 0;
@@ -118,10 +121,11 @@ int sx_sim_output(sx_sim *sim, const double *ref, sx_sample *out)
     for (i = 0; i < sim->z.nx; i++) s->x[i] = sim->state[i];
     if (sim->p.law == SX_LAW_BRUNOVSKY) sx_ctrl_brunovsky(sim, ref);
     else sx_ctrl_lagrange(sim, ref);
-    s->nn_wnorm = sx_vec_norm(sim->state + SX_OFF_W(sim), sim->z.nw); /* ||W||_F (2.2) */
+    /* ||W||_F (2.2); a switched-off NN keeps its initial weights and norm */
+    s->nn_wnorm = sim->p.nn.on ? sx_vec_norm(sim->state + SX_OFF_W(sim), sim->z.nw) : sim->wnorm0;
     if (sim->z.nnf_in) {
         sx_ctrl_fast(sim);
-        s->nnf_wnorm = sx_vec_norm(sim->state + SX_OFF_WF(sim), sim->z.nwf);
+        s->nnf_wnorm = sim->p.nnf.on ? sx_vec_norm(sim->state + SX_OFF_WF(sim), sim->z.nwf) : sim->wfnorm0;
     }
     sim->held = 1;
     if (out) *out = *s;
@@ -129,7 +133,8 @@ int sx_sim_output(sx_sim *sim, const double *ref, sx_sample *out)
     return SX_OK;
 }
 
-/* Right-hand side of every continuous state with the held inputs. */
+/* Right-hand side of the plant, fast subsystem and estimator with the held
+ * inputs (the NN weights are advanced by sx_nn_rk4). */
 static int sim_rhs(double t, const double *x, double *xd, void *ud)
 {
     sx_sim *sim = (sx_sim *)ud;
@@ -142,12 +147,8 @@ static int sim_rhs(double t, const double *x, double *xd, void *ud)
         sx_flex_slow_rhs(p, x, sim->h_tau, xd);
         sx_flex_fast_rhs(p, p->AF, x + SX_OFF_Z(sim), sim->h_tauF, xd + SX_OFF_Z(sim));
         sx_flex_fast_rhs(p, sim->AS, x + SX_OFF_ZH(sim), sim->h_uest, xd + SX_OFF_ZH(sim));
-        sx_nn_wdot(x + SX_OFF_WF(sim), p->nnf.n_hidden, 1, sim->sigmaF, &sim->h_aF, sim->h_cF,
-                   xd + SX_OFF_WF(sim));
         break;
     }
-    sx_nn_wdot(x + SX_OFF_W(sim), p->nn.n_hidden, sim->z.nj, sim->sigma, sim->h_a, sim->h_c,
-               xd + SX_OFF_W(sim));
     return st;
 }
 
@@ -156,12 +157,22 @@ int sx_sim_advance(sx_sim *sim)
     int st, i;
     if (!sim) return SX_E_NULL;
     if (!sim->held) return SX_E_STATE;
-    st = sx_rk4_step(sim_rhs, (double)sim->k * sim->p.dt, sim->p.dt, sim->z.nstate, sim->state, sim->rkw, sim);
+    st = sx_rk4_step(sim_rhs, (double)sim->k * sim->p.dt, sim->p.dt, SX_OFF_W(sim), sim->state, sim->rkw, sim);
+    /* the tuning laws, same RK4 step, closed form; a switched-off NN keeps its weights */
+    if (sim->p.nn.on)
+        sx_nn_rk4(sim->state + SX_OFF_W(sim), sim->p.nn.n_hidden, sim->z.nj, sim->sigma, sim->h_a, sim->h_c,
+                  sim->p.dt);
+    if (sim->z.nnf_in && sim->p.nnf.on)
+        sx_nn_rk4(sim->state + SX_OFF_WF(sim), sim->p.nnf.n_hidden, 1, sim->sigmaF, &sim->h_aF, sim->h_cF,
+                  sim->p.dt);
     sim->k++;
     sim->held = 0;
     sim->uF_prev = sim->cur.u_F;
     if (st != SX_OK) return st;
-    if (!finite_all(sim->state, sim->z.nstate)) return SX_E_DIVERGED;
+    if (!finite_all(sim->state, SX_OFF_W(sim))) return SX_E_DIVERGED;
+    if (sim->p.nn.on && !finite_all(sim->state + SX_OFF_W(sim), sim->z.nw)) return SX_E_DIVERGED;
+    if (sim->z.nnf_in && sim->p.nnf.on && !finite_all(sim->state + SX_OFF_WF(sim), sim->z.nwf))
+        return SX_E_DIVERGED;
     if (sim->p.bound > 0.0) {
         for (i = 0; i < sim->z.nx; i++)
             if (fabs(sim->state[i]) > sim->p.bound) return SX_E_DIVERGED;
@@ -193,7 +204,14 @@ const double *sx_sim_weights_F(const sx_sim *sim)
     return (sim && sim->z.nnf_in) ? sim->state + SX_OFF_WF(sim) : NULL;
 }
 
-#define PUT(col, src, w) do { if (sig->col) memcpy(sig->col + (size_t)k * (w), (src), sizeof(double) * (size_t)(w)); } while (0)
+static void put(double *col, long k, const double *src, int w)
+{
+    int i;
+    double *dst = col + (size_t)k * (size_t)w;
+    for (i = 0; i < w; i++) dst[i] = src[i];
+}
+
+#define PUT(col, src, w) do { if (sig->col) put(sig->col, k, (src), (w)); } while (0)
 #define PUT1(col, val) do { if (sig->col) sig->col[k] = (val); } while (0)
 
 static void store(const sx_sim *sim, long k, const sx_signals *sig)

@@ -140,6 +140,20 @@ def tuning_wdot(W: Vec, L: int, m: int, s: Vec, a: Vec, c: float) -> Vec:
     return [s[i] * a[k] - c * W[i * m + k] for i in range(L + 1) for k in range(m)]
 
 
+def tuning_rk4(W: Vec, L: int, m: int, s: Vec, a: Vec, c: float, h: float) -> Vec:
+    """One RK4 step of :func:`tuning_wdot` with sigma, a, c held over the step.
+
+    The law is then linear with constant coefficients, and the four RK4 stages
+    collapse exactly to W + h P(ch) W',  P(z) = 1 - z/2 + z^2/6 - z^3/24.
+    (Check: k2 = k1 (1 - z/2), k3 = k1 (1 - z/2 + z^2/4),
+    k4 = k1 (1 - z + z^2/2 - z^3/4), (k1 + 2k2 + 2k3 + k4)/6 = k1 P(z).)
+    """
+    z = c * h
+    hP = h * (1.0 - z / 2.0 + z * z / 6.0 - z * z * z / 24.0)
+    wd = tuning_wdot(W, L, m, s, a, c)
+    return [W[i] + hP * wd[i] for i in range(len(W))]
+
+
 # ------------------------------------------------------------------ plants
 
 
@@ -418,7 +432,8 @@ def fast_output(p: Params, fl: FirstLayers, lay: Layout, s: Vec, uF_prev: float,
 
 
 def derivative(p: Params, lay: Layout, AS: Vec, held: Held, t: float, s: Vec) -> Vec:
-    """mdlDerivatives: d/dt of every continuous state with the held inputs."""
+    """mdlDerivatives: d/dt of the plant, fast subsystem and estimator (s[:lay.W.start])
+    with the held inputs; the weights are advanced by :func:`tuning_rk4`."""
     x = s[lay.x]
     if p.plant == "pendulum":
         ds = pendulum_rhs(p, x, held.tau)
@@ -428,10 +443,17 @@ def derivative(p: Params, lay: Layout, AS: Vec, held: Held, t: float, s: Vec) ->
         ds = flex_slow_rhs(p, x, held.tau)
         ds += flex_fast_rhs(p, p.AF, s[lay.z], held.tauF)
         ds += flex_fast_rhs(p, AS, s[lay.zh], held.uest)
-    ds += tuning_wdot(s[lay.W], lay.L, lay.nj, held.sigma, held.a, held.c)
-    if p.plant == "flexible":
-        ds += tuning_wdot(s[lay.WF], lay.LF, 1, held.sigmaF, [held.aF], held.cF)
     return ds
+
+
+def advance(p: Params, lay: Layout, AS: Vec, held: Held, t: float, s: Vec) -> Vec:
+    """One RK4 step of dt of every continuous state (zero-order hold on the inputs)."""
+    dyn = rk4_step(lambda tt, y: derivative(p, lay, AS, held, tt, y), t, p.dt, s[: lay.W.start])
+    W = tuning_rk4(s[lay.W], lay.L, lay.nj, held.sigma, held.a, held.c, p.dt) if p.nn.on else s[lay.W]
+    WF = s[lay.WF]
+    if p.plant == "flexible" and p.nnf.on:
+        WF = tuning_rk4(WF, lay.LF, 1, held.sigmaF, [held.aF], held.cF, p.dt)
+    return dyn + W + WF
 
 
 def rk4_step(f: Callable[[float, Vec], Vec], t: float, h: float, x: Vec) -> Vec:
@@ -484,9 +506,6 @@ def simulate_reference(p: Params, w: Weights, ref: np.ndarray) -> SimResult:
     status, message = "ok", ""
     ref_rows = ref.tolist()
 
-    def f(t: float, y: Vec) -> Vec:
-        return derivative(p, lay, AS, held, t, y)
-
     for k in range(n):
         out = output(p, fl, lay, s, ref_rows[k], k, uF_prev, held)
         rows.append(out)
@@ -496,7 +515,7 @@ def simulate_reference(p: Params, w: Weights, ref: np.ndarray) -> SimResult:
             break
         if k + 1 == n:
             break
-        s = rk4_step(f, k * p.dt, p.dt, s)
+        s = advance(p, lay, AS, held, k * p.dt, s)
         uF_prev = held.uF
         if diverged(p, lay, s):
             status, message = "diverged", divergence_message(p, k + 1, np.array(s))

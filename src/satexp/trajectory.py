@@ -73,9 +73,10 @@ def reference_rows(p: Params, t: np.ndarray | None = None) -> np.ndarray:
     for j in range(nj):
         if ref.kind == "sine":
             A, ph, w = ref.amp[j], ref.phase[j], ref.omega
-            out[:, j] = A * np.sin(w * t + ph)
-            out[:, nj + j] = A * w * np.cos(w * t + ph)
-            out[:, 2 * nj + j] = -A * w * w * np.sin(w * t + ph)
+            s, c = np.sin(w * t + ph), np.cos(w * t + ph)
+            out[:, j] = A * s
+            out[:, nj + j] = A * w * c
+            out[:, 2 * nj + j] = -A * w * w * s
         elif ref.kind == "bangbang":
             y, yd, ydd = bangbang(t, ref.theta_f, ref.T)
             out[:, j], out[:, nj + j], out[:, 2 * nj + j] = y, yd, ydd

@@ -1,0 +1,159 @@
+/* sx_driver.c -- a C-only exercise of the core, for valgrind and the sanitizers,
+ * and an example of the real-time use: a 1 kHz loop calling sx_sim_step.
+ *
+ * For every plant, with and without the NNs, it runs the whole horizon twice
+ * (sample by sample with sx_sim_step, and with sx_sim_run into columns),
+ * checks the two agree bit for bit, and exercises the error paths.
+ * Exit status 0 when every check holds.  All buffers are on the stack or
+ * static-duration locals of main's frame: no malloc, no globals. */
+#include <math.h>
+#include <stdio.h>
+#include <string.h>
+#include "satexp.h"
+
+#define MAXN 18001
+#define MAXW 128
+
+typedef struct { unsigned long s; } lcg; /* MSVC rand(), Appendix A srand(10000) */
+static double lcg_uniform(lcg *g, double lo, double hi)
+{
+    g->s = (g->s * 214013UL + 2531011UL) & 0xffffffffUL;
+    return ((double)((g->s >> 16) & 0x7fff) / 32767.0) * (hi - lo) + lo;
+}
+
+static void defaults(sx_params *p, int plant, int nn_on)
+{
+    static const double AF[16] = {0, 0, 1, 0, 0, 0, 0, 1, -2238.1, 13051, 0, 0, 815.7292, -6860.2, 0, 0};
+    static const double BF[4] = {0, 0, 3.249, 14.7183};
+    static const double KF[4] = {-0.01085, 0.1223, 0.0047, 0.0474};
+    memset(p, 0, sizeof *p);
+    p->plant = plant;
+    p->law = plant == SX_PLANT_TWOLINK ? SX_LAW_LAGRANGE : SX_LAW_BRUNOVSKY;
+    p->dt = 1e-3;
+    p->pend_a = 5; p->pend_b = 2; p->pend_g = 1;
+    p->m1 = 1.8; p->m2 = 2.0; p->l1 = p->l2 = 1.0; p->td_amp[0] = p->td_amp[1] = 2.0; p->td_omega = 1.0;
+    p->flex_d = 0.0091; p->flex_g = 0.4541; p->eps = 0.26;
+    memcpy(p->AF, AF, sizeof AF); memcpy(p->BF, BF, sizeof BF);
+    p->KffT_inv[0] = 1.0511; p->KffT_inv[3] = 0.0657;
+    p->Hff_inv[0] = 0.001386; p->Hff_inv[1] = p->Hff_inv[2] = 0.002637; p->Hff_inv[3] = 0.007235;
+    p->Vfr[0] = -0.042; p->Vfr[1] = 0.337; p->Bf[0] = 3.2497; p->Bf[1] = 14.7183;
+    p->nn.on = nn_on; p->nn.emod = 1; p->bound = 1e6;
+    if (plant == SX_PLANT_PENDULUM) {
+        p->act.tau_max = 5; p->act.tau_min = -5; p->act.slope = 1;
+        p->Kv[0] = 10; p->lam[0] = 2; p->lam[1] = 1; p->fhat = 1;
+        p->nn.n_hidden = 10; p->nn.S = 5; p->nn.k = 1e-4;
+    } else if (plant == SX_PLANT_TWOLINK) {
+        p->act.tau_max = 10; p->act.tau_min = -10; p->act.slope = 1;
+        p->Kv[0] = p->Kv[1] = 500; p->lam[0] = p->lam[1] = 10;
+        p->nn.n_hidden = 40; p->nn.S = 2; p->nn.k = 0.002;
+    } else {
+        p->act.tau_max = 2.5; p->act.tau_min = -2.5; p->act.slope = 1;
+        p->Kv[0] = 12; p->lam[0] = 1; p->lam[1] = 1; p->fhat = 1;
+        p->nn.n_hidden = 10; p->nn.S = 35; p->nn.k = 0.6;
+        p->fast_on = 1; memcpy(p->KF, KF, sizeof KF); p->robust_F = nn_on; p->epsM = 0.01;
+        p->nnf.on = nn_on; p->nnf.emod = 1; p->nnf.n_hidden = 20; p->nnf.S = 0.001; p->nnf.k = 1e-6;
+        p->zeta0[0] = p->zeta0[1] = p->zeta0[2] = p->zeta0[3] = 0.1;
+        p->zeta_hat0[0] = p->zeta_hat0[1] = p->zeta_hat0[2] = p->zeta_hat0[3] = -0.001;
+        p->uF0 = 1.0;
+    }
+}
+
+static void reference(const sx_params *p, int nj, long k, double *ref)
+{
+    const double t = (double)k * p->dt;
+    int j;
+    for (j = 0; j < nj; j++) {
+        const double ph = j == 1 ? 1.5707963267948966 : 0.0; /* q_d2 = cos t (Sec. 4.4) */
+        ref[j] = sin(t + ph);
+        ref[nj + j] = cos(t + ph);
+        ref[2 * nj + j] = -sin(t + ph);
+    }
+}
+
+static int check(int cond, const char *what, int plant, int nn)
+{
+    if (!cond) fprintf(stderr, "FAIL plant %d nn %d: %s\n", plant, nn, what);
+    return cond ? 0 : 1;
+}
+
+int main(void)
+{
+    static double ref[MAXN * 6], tau_run[MAXN * 2], tau_step[MAXN * 2], tcol[MAXN], wn[MAXN];
+    double work[1024], V[8 * 40], v0[40], VF[9 * 20], vF0[20];
+    int fails = 0, plant, nn, i;
+    for (plant = SX_PLANT_PENDULUM; plant <= SX_PLANT_FLEXIBLE; plant++) {
+        for (nn = 0; nn <= 1; nn++) {
+            sx_params p;
+            sx_sizes z;
+            sx_sim sim;
+            sx_signals sig;
+            sx_sample s;
+            lcg g = {10000UL};
+            long n, k, done = 0;
+            int st;
+            defaults(&p, plant, nn);
+            n = plant == SX_PLANT_FLEXIBLE ? 18001 : 20001;
+            if (n > MAXN) n = MAXN;
+            fails += check(sx_sim_sizes(&p, &z) == SX_OK, "sizes", plant, nn);
+            fails += check(z.work_len <= 1024, "work fits", plant, nn);
+            for (i = 0; i < z.nn_in * p.nn.n_hidden; i++) V[i] = lcg_uniform(&g, -1, 1);
+            for (i = 0; i < p.nn.n_hidden; i++) v0[i] = lcg_uniform(&g, -15, 15);
+            for (i = 0; i < 9 * 20; i++) VF[i] = lcg_uniform(&g, -1, 1);
+            for (i = 0; i < 20; i++) vF0[i] = lcg_uniform(&g, -15, 15);
+            for (k = 0; k < n; k++) reference(&p, z.nj, k, ref + k * z.nref);
+
+            /* real-time style: one sx_sim_step per 1 ms sample */
+            fails += check(sx_sim_init(&sim, &p, work, 1024, V, v0, VF, vF0) == SX_OK, "init", plant, nn);
+            for (k = 0; k < n; k++) {
+                st = k + 1 < n ? sx_sim_step(&sim, ref + k * z.nref, &s)
+                               : sx_sim_output(&sim, ref + k * z.nref, &s);
+                if (st != SX_OK) { fails += check(0, sx_strerror(st), plant, nn); break; }
+                for (i = 0; i < z.nj; i++) tau_step[k * z.nj + i] = s.tau[i];
+            }
+            /* whole run into columns */
+            memset(&sig, 0, sizeof sig);
+            sig.tau = tau_run; sig.t = tcol; sig.nn_wnorm = wn;
+            fails += check(sx_sim_reset(&sim, NULL, NULL) == SX_OK, "reset", plant, nn);
+            st = sx_sim_run(&sim, n, ref, &sig, &done);
+            fails += check(st == SX_OK && done == n, "run", plant, nn);
+            fails += check(memcmp(tau_run, tau_step, sizeof(double) * (size_t)(n * z.nj)) == 0,
+                           "step == run", plant, nn);
+            fails += check(fabs(tcol[n - 1] - (double)(n - 1) * p.dt) == 0.0, "time column", plant, nn);
+            fails += check(nn ? wn[n - 1] > 0.0 : wn[n - 1] == 0.0, "weights move only with NN", plant, nn);
+            printf("plant %d nn %d: %ld samples, final tau %.6f, ||W|| %.6f\n", plant, nn, done,
+                   tau_run[(n - 1) * z.nj], wn[n - 1]);
+        }
+    }
+    { /* error paths */
+        sx_params p;
+        sx_sim sim;
+        double small[4];
+        defaults(&p, SX_PLANT_PENDULUM, 0);
+        fails += check(sx_sim_init(&sim, &p, small, 4, V, v0, NULL, NULL) == SX_E_SIZE, "small work", 0, 0);
+        p.dt = -1;
+        fails += check(sx_params_check(&p) == SX_E_PARAM, "dt<0", 0, 0);
+        defaults(&p, SX_PLANT_PENDULUM, 0);
+        p.act.tau_min = 6;
+        fails += check(sx_params_check(&p) == SX_E_PARAM, "tau_min>=tau_max", 0, 0);
+        defaults(&p, SX_PLANT_PENDULUM, 0);
+        p.nn.n_hidden = 0;
+        fails += check(sx_params_check(&p) == SX_E_PARAM, "L=0", 0, 0);
+        fails += check(sx_params_check(NULL) == SX_E_NULL, "NULL", 0, 0);
+        defaults(&p, SX_PLANT_FLEXIBLE, 0);
+        fails += check(sx_sim_init(&sim, &p, work, 1024, V, v0, NULL, NULL) == SX_E_NULL, "flex VF", 0, 0);
+        defaults(&p, SX_PLANT_PENDULUM, 0);
+        p.bound = 0.05;
+        {
+            sx_signals sig;
+            long done = 0;
+            memset(&sig, 0, sizeof sig);
+            sig.tau = tau_run;
+            fails += check(sx_sim_init(&sim, &p, work, 1024, V, v0, NULL, NULL) == SX_OK, "init", 0, 0);
+            fails += check(sx_sim_run(&sim, 20001, ref, &sig, &done) == SX_E_DIVERGED && done > 1 && done < 20001,
+                           "divergence keeps partial samples", 0, 0);
+        }
+        for (i = 0; i <= 8; i++) fails += check(sx_strerror(i) != NULL && strlen(sx_strerror(i)) > 0, "strerror", 0, 0);
+    }
+    printf("%d failed\n", fails);
+    return fails ? 1 : 0;
+}

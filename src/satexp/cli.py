@@ -1,0 +1,599 @@
+"""The ``satexp`` command line: list, run, runs, show, compare, rerun, view, export.
+
+Every user error (unknown experiment, case, engine or key, unparsable value,
+empty seed range, a bad spec, an unknown run) is one line,
+``satexp: error: <what>``, and exit status 2.  ``satexp run`` exits 1 when a
+run diverged or failed and 130 when interrupted; ``satexp rerun`` exits 1
+when the signals differ.
+
+Heavy imports (rich, rerun) happen only in the commands that need them, so
+``satexp run flexible_sine --no-record`` stays well under half a second.
+"""
+
+from __future__ import annotations
+
+import argparse
+import dataclasses
+import functools
+import json
+import sys
+import time
+from collections.abc import Sequence
+from pathlib import Path
+from typing import Any, NoReturn
+
+from . import __version__
+from .errors import SatexpError
+
+EXIT_OK, EXIT_FAILED, EXIT_USAGE, EXIT_INTERRUPTED = 0, 1, 2, 130
+KEY_METRICS = ("e1_rms", "e1_max", "sat_frac", "W_norm_final")
+
+
+class _Parser(argparse.ArgumentParser):
+    """argparse, but a usage error is a one-line :class:`SatexpError`."""
+
+    def error(self, message: str) -> NoReturn:
+        raise SatexpError(f"{message} (see `{self.prog} --help`)")
+
+
+def _fmt(v: Any) -> str:
+    if v is None:
+        return "-"
+    if isinstance(v, float):
+        return f"{v:.4g}"
+    return str(v)
+
+
+def _e(v: Any) -> str:
+    """Escape rich markup in data (``[rad, rad/s]`` is not a style)."""
+    from rich.markup import escape
+
+    return escape(v if isinstance(v, str) else _fmt(v))
+
+
+def _console(stderr: bool = False) -> Any:
+    from rich.console import Console
+
+    stream = sys.stderr if stderr else sys.stdout
+    return Console(stderr=stderr, width=None if stream.isatty() else 200, highlight=False)
+
+
+# ---------------------------------------------------------------- progress
+class _Progress:
+    """A rich progress bar that appears only when the work takes more than a second.
+
+    Parameters
+    ----------
+    total : int
+        Number of case simulations.
+    eager : bool
+        Show at once (known to be slow: python engine, seed ranges).
+    """
+
+    def __init__(self, total: int, eager: bool) -> None:
+        self.total, self.eager = total, eager
+        self.t0 = time.perf_counter()
+        self.done = 0
+        self.label = ""
+        self.bar: Any = None
+        self.task: Any = None
+        self.enabled = sys.stderr.isatty()
+
+    def _ensure(self) -> None:
+        if self.bar is not None or not self.enabled:
+            return
+        if not self.eager and time.perf_counter() - self.t0 < 1.0:
+            return
+        from rich.progress import BarColumn, MofNCompleteColumn, Progress, SpinnerColumn, TextColumn, TimeElapsedColumn
+
+        self.bar = Progress(SpinnerColumn(), TextColumn("{task.description}"), BarColumn(),
+                            MofNCompleteColumn(), TimeElapsedColumn(), console=_console(stderr=True),
+                            transient=True)
+        self.bar.start()
+        self.task = self.bar.add_task(self.label, total=self.total, completed=self.done)
+
+    def on_case(self, case: str, phase: str, prefix: str = "") -> None:
+        """Progress callback of :func:`satexp.runner.compute`."""
+        if phase == "start":
+            self.label = f"{prefix}case {case}"
+        else:
+            self.done += 1
+        self._ensure()
+        if self.bar is not None:
+            self.bar.update(self.task, completed=self.done, description=self.label)
+
+    def close(self) -> None:
+        """Remove the bar."""
+        if self.bar is not None:
+            self.bar.stop()
+            self.bar = None
+
+
+# ---------------------------------------------------------------- commands
+def cmd_list(args: argparse.Namespace) -> int:
+    """``satexp list``: experiments, their cases and the figures they reproduce."""
+    from .runner import find_experiments
+    from .spec import load_spec
+
+    found = find_experiments()
+    if not found:
+        print("no experiments found (set $SATEXP_EXPERIMENTS)")
+        return EXIT_OK
+    from rich.table import Table
+
+    t = Table(title="satexp experiments", show_lines=True)
+    for col in ("experiment", "section", "cases", "figures"):
+        t.add_column(col, overflow="fold")
+    for name, path in found.items():
+        try:
+            s = load_spec(path)
+        except SatexpError as e:
+            t.add_row(_e(name), "-", f"[red]invalid spec[/red]: {_e(str(e))}", "")
+            continue
+        cases = "\n".join(f"[bold]{_e(c)}[/bold]: {_e(cs.description)}" for c, cs in s.cases.items())
+        figs = "\n".join(_e(f"{f.id} ({', '.join(f.cases)})") for f in s.figures)
+        t.add_row(f"[bold]{_e(name)}[/bold]\n{_e(s.meta.title)}", _e(s.meta.section), cases, figs)
+    _console().print(t)
+    return EXIT_OK
+
+
+def _case_line(case: str, m: dict[str, Any], status: str) -> str:
+    vals = "  ".join(f"{k} {_fmt(m.get(k))}" for k in KEY_METRICS if k in m)
+    extra = "" if status == "ok" else f"  [{status}]"
+    return f"  {case:<12} {vals}{extra}"
+
+
+def cmd_run(args: argparse.Namespace) -> int:
+    """``satexp run``: run every (or the chosen) case of an experiment, one run per seed."""
+    from . import runner
+    from .spec import parse_override
+
+    spec = runner.load_experiment(args.experiment)
+    overrides = [parse_override(s) for s in args.set or []]
+    if args.seeds is not None:
+        seeds: list[int | str] = list(runner.parse_seed_range(args.seeds))
+    elif args.seed is not None:
+        seeds = [runner.parse_seed(args.seed)]
+    else:
+        seeds = [spec.meta.seed]
+    req0 = runner.make_request(spec, seeds[0], args.engine, args.case or None, args.set, overrides)
+    runs_dir = Path(args.runs_dir)
+    prog = _Progress(len(seeds) * len(req0.cases), eager=args.engine == "python" or len(seeds) > 1)
+    worst = EXIT_OK
+    try:
+        for seed in seeds:
+            req = dataclasses.replace(req0, seed=seed)
+            prefix = f"{req.experiment} seed {seed}: " if len(seeds) > 1 else f"{req.experiment}: "
+            s = runner.run(req, runs_dir, record=not args.no_record, argv=["satexp", *args.argv],
+                           on_case=functools.partial(prog.on_case, prefix=prefix))
+            if len(seeds) == 1:
+                prog.close()
+            label = {"ok": "ok", "diverged": "DIVERGED", "interrupted": "INTERRUPTED"}.get(s.status, s.status.upper())
+            print(f"{req.experiment} seed {seed} (engine {req.engine}): {label} -> {s.run_dir}  ({s.wall_s:.2f} s)")
+            if s.message:
+                print(f"  {s.message}")
+            if len(seeds) == 1:
+                for c, d in s.metrics.get("cases", {}).items():
+                    print(_case_line(c, d.get("metrics", {}), d.get("status", "ok")))
+            if s.status == "interrupted":
+                return EXIT_INTERRUPTED
+            if s.status != "ok":
+                worst = EXIT_FAILED
+    finally:
+        prog.close()
+    return worst
+
+
+def _registry(args: argparse.Namespace) -> Any:
+    from .registry import FILENAME, Registry
+
+    runs_dir = Path(args.runs_dir)
+    if not (runs_dir / FILENAME).is_file():
+        return None
+    return Registry(runs_dir)
+
+
+def cmd_runs(args: argparse.Namespace) -> int:
+    """``satexp runs``: table of past runs, filtered by ``--where``."""
+    from .registry import parse_where
+
+    conds = [parse_where(w) for w in args.where or []]
+    reg = _registry(args)
+    if reg is None:
+        print(f"no runs in {args.runs_dir} (no registry.sqlite)")
+        return EXIT_OK
+    if args.experiment:
+        from .runner import find_experiments
+
+        known = find_experiments()
+        if args.experiment not in known and not reg.query(args.experiment, limit=1):
+            raise SatexpError(f"unknown experiment {args.experiment!r} (known: {', '.join(known)})")
+    rows = reg.query(args.experiment, conds, limit=args.limit)
+    if not rows:
+        print("no runs match")
+        return EXIT_OK
+    from rich.table import Table
+
+    show = list(args.show or [])
+    for c in conds:  # show what was filtered on
+        key = c.lhs
+        if key not in ("run_id", "experiment", "seed", "engine", "status", "started", "finished", "wall_s") \
+                and key not in show:
+            show.append(key)
+    if not show:
+        show = ["e1_rms", "sat_frac"]
+    t = Table(title=f"runs in {args.runs_dir}" + (f" ({args.experiment})" if args.experiment else ""))
+    for col in ("run", "experiment", "seed", "engine", "status", "started", "wall s"):
+        t.add_column(col, no_wrap=col == "run")
+    for k in show:
+        t.add_column(k)
+    for r in rows:
+        cells = []
+        for k in show:
+            first, _, rest = k.partition(".")
+            per = []
+            for case, m in r["metrics"].items():
+                if k in m:
+                    per.append(f"{case} {_fmt(m[k])}")
+                elif first == case and rest in m:
+                    per.append(_fmt(m[rest]))
+            cells.append("\n".join(per) or "-")
+        status = r["status"]
+        style = {"ok": "green", "diverged": "red", "failed": "red", "interrupted": "yellow"}.get(status, "")
+        t.add_row(_e(r["run_id"]), _e(r["experiment"]), _e(r["seed"]), _e(r["engine"]),
+                  f"[{style}]{_e(status)}[/{style}]" if style else _e(status),
+                  (r["started"] or "")[:19].replace("T", " "), _fmt(r["wall_s"]), *[_e(c) for c in cells])
+    _console().print(t)
+    return EXIT_OK
+
+
+def _run_dir(args: argparse.Namespace, ref: str) -> Path:
+    from .runner import find_run
+
+    return find_run(Path(args.runs_dir), ref)
+
+
+def _flat(d: dict[str, Any], prefix: str = "") -> dict[str, Any]:
+    out: dict[str, Any] = {}
+    for k, v in d.items():
+        key = f"{prefix}{k}"
+        if isinstance(v, dict):
+            out.update(_flat(v, key + "."))
+        else:
+            out[key] = v
+    return out
+
+
+def cmd_show(args: argparse.Namespace) -> int:
+    """``satexp show``: spec, metrics, environment, files and the recording of one run."""
+    from rich.table import Table
+
+    from .params import defaults
+    from .runner import ENV_FILE, METRICS_FILE, SPEC_FILE, read_json
+
+    d = _run_dir(args, args.run)
+    spec, mets, env = read_json(d / SPEC_FILE), read_json(d / METRICS_FILE), read_json(d / ENV_FILE)
+    con = _console()
+    meta = spec.get("meta", {})
+    con.print(f"[bold]{_e(spec.get('run_id', d.name))}[/bold]  {_e(meta.get('title', ''))}")
+    con.print(_e(f"experiment {spec.get('experiment')} ({meta.get('section', '')}), seed {spec.get('seed')}, "
+                 f"engine {spec.get('engine')}, status ") + f"[bold]{_e(env.get('status') or mets.get('status'))}[/bold]")
+    if mets.get("message"):
+        con.print(f"  {_e(mets['message'])}")
+    if spec.get("sets"):
+        con.print(_e("overrides: " + " ".join(f"--set {s}" for s in spec["sets"])))
+    con.print(_e(f"spec file {meta.get('spec_file', '?')} (sha256 {str(meta.get('spec_sha256', ''))[:12]})"))
+    for a in meta.get("assumptions", []):
+        con.print(f"  assumption: {_e(a)}")
+
+    t = Table(title="cases: parameters differing from the plant defaults (full set in spec.json)")
+    t.add_column("case")
+    t.add_column("description", overflow="fold")
+    t.add_column("parameters", overflow="fold")
+    for c, cd in spec.get("cases", {}).items():
+        p = cd["params"]
+        base = _flat(json.loads(json.dumps(defaults(p["plant"]).to_dict())))
+        diff = {k: v for k, v in _flat(p).items() if base.get(k) != v}
+        t.add_row(_e(c), _e(cd.get("description", "")), _e(", ".join(f"{k}={v}" for k, v in diff.items()) or "-"))
+    con.print(t)
+
+    cases = mets.get("cases", {})
+    if cases:
+        t = Table(title="metrics (docs/metrics.md)")
+        t.add_column("metric")
+        for c, cd in cases.items():
+            t.add_column(_e(f"{c} [{cd.get('status')}]" if cd.get("status") != "ok" else c), justify="right")
+        names: list[str] = []
+        for cd in cases.values():
+            names += [k for k in cd.get("metrics", {}) if k not in names]
+        for k in names:
+            t.add_row(_e(k), *[_e(cd.get("metrics", {}).get(k)) for cd in cases.values()])
+        con.print(t)
+    for c in mets.get("missing_cases", []):
+        con.print(_e(f"case {c}: not computed"))
+
+    t = Table(title="environment")
+    t.add_column("key")
+    t.add_column("value", overflow="fold")
+    for k, v in _flat(env).items():
+        t.add_row(_e(k), _e(v))
+    con.print(t)
+
+    t = Table(title=f"files in {d}")
+    t.add_column("file")
+    t.add_column("bytes", justify="right")
+    for f in sorted(d.iterdir()):
+        if f.is_file():
+            t.add_row(_e(f.name), f"{f.stat().st_size:,}")
+    con.print(t)
+
+    rrd = d / f"{d.name}.rrd"
+    if rrd.is_file():
+        from .rrdread import read_rrd
+
+        try:
+            r = read_rrd(rrd)
+        except ValueError as e:  # RrdReadError
+            con.print(_e(f"recording {rrd.name}: unreadable ({e})"))
+        else:
+            con.print(_e(f"recording {rrd.name}: id {r.recording_id}, cases {', '.join(r.cases())}, "
+                         f"{len(r.entities)} scalar entities, {len(r.views)} views"))
+            heads = [f.get("title", "").split(" [")[0] for f in spec.get("figures", [])]
+            figs = [v for v in r.view_titles if any(h and v.startswith(h) for h in heads)]
+            con.print(f"  {len(figs)} figure views, {len(r.view_titles) - len(figs)} other views")
+            for title in figs:
+                con.print(f"  view: {_e(title)}")
+    else:
+        con.print("no recording (run with --no-record); `satexp view` writes one from signals.npz")
+    return EXIT_OK
+
+
+def cmd_compare(args: argparse.Namespace) -> int:
+    """``satexp compare``: metrics (and differing parameters) of runs side by side."""
+    from rich.table import Table
+
+    from .runner import METRICS_FILE, SPEC_FILE, read_json
+
+    if len(args.runs) < 2:
+        raise SatexpError("compare needs at least two runs (see `satexp compare --help`)")
+    dirs = [_run_dir(args, r) for r in args.runs]
+    mets = [read_json(d / METRICS_FILE).get("cases", {}) for d in dirs]
+    specs = [read_json(d / SPEC_FILE) for d in dirs]
+    rows: list[tuple[str, str]] = []
+    for m in mets:
+        for c, cd in m.items():
+            for k in cd.get("metrics", {}):
+                if (c, k) not in rows:
+                    rows.append((c, k))
+    t = Table(title="metrics")
+    t.add_column("case")
+    t.add_column("metric")
+    for d, s in zip(dirs, specs):
+        t.add_column(_e(f"{d.name}\n(seed {s.get('seed')}, {s.get('engine')})"), justify="right")
+    for c, k in rows:
+        t.add_row(_e(c), _e(k), *[_e(m.get(c, {}).get("metrics", {}).get(k)) for m in mets])
+    con = _console()
+    con.print(t)
+    flats = [{c: _flat(v["params"]) for c, v in s.get("cases", {}).items()} for s in specs]
+    t = Table(title="parameters that differ")
+    t.add_column("case")
+    t.add_column("parameter")
+    for d in dirs:
+        t.add_column(_e(d.name), overflow="fold")
+    n = 0
+    for c in dict.fromkeys(c for f in flats for c in f):
+        keys = dict.fromkeys(k for f in flats for k in f.get(c, {}))
+        for k in keys:
+            vals = [f.get(c, {}).get(k) for f in flats]
+            if any(v != vals[0] for v in vals):
+                t.add_row(_e(c), _e(k), *[_e(v) for v in vals])
+                n += 1
+    for k in ("seed", "engine"):
+        run_vals = [str(s.get(k)) for s in specs]
+        if len(set(run_vals)) > 1:
+            t.add_row("(run)", k, *[_e(v) for v in run_vals])
+            n += 1
+    if n:
+        con.print(t)
+    else:
+        con.print("parameters: identical")
+    return EXIT_OK
+
+
+def cmd_rerun(args: argparse.Namespace) -> int:
+    """``satexp rerun``: same spec, seed and engine again; bit-for-bit check against signals.npz."""
+    from .runner import SPEC_FILE, read_json, rerun
+
+    d = _run_dir(args, args.run)
+    spec = read_json(d / SPEC_FILE)
+    n_cases = len(spec.get("cases", {}))
+    prog = _Progress(n_cases, eager=spec.get("engine") == "python")
+    try:
+        rep = rerun(d, on_case=lambda c, ph: prog.on_case(c, ph, f"rerun {d.name}: "))
+    finally:
+        prog.close()
+    head = f"rerun {d.name} (seed {spec.get('seed')}, engine {spec.get('engine')})"
+    if rep.identical:
+        print(f"{head}: IDENTICAL -- {rep.compared} arrays bit for bit equal")
+        return EXIT_OK
+    print(f"{head}: DIFFERS -- {len(rep.differences)} of {rep.compared} arrays differ")
+    for line in rep.differences[:20]:
+        print(f"  {line}")
+    if len(rep.differences) > 20:
+        print(f"  ... and {len(rep.differences) - 20} more")
+    return EXIT_FAILED
+
+
+def cmd_view(args: argparse.Namespace) -> int:
+    """``satexp view``: open the run's recording (writing it from signals.npz if absent)."""
+    from .runner import load_results, record_to
+
+    d = _run_dir(args, args.run)
+    rrd = d / f"{d.name}.rrd"
+    if not rrd.is_file():
+        req, cases = load_results(d)
+        from .runner import CaseOutput, RunOutput
+        from .weights import weights_for
+
+        out = RunOutput({c: CaseOutput(c, p, weights_for(p, req.seed), r, {}) for c, (p, r) in cases.items()},
+                        "ok", "")
+        record_to(rrd, d.name, req, out)
+        print(f"wrote {rrd} from {d / 'signals.npz'}")
+    from .recording import view
+
+    try:
+        view(rrd, web=args.web)
+    except ValueError as e:  # RecordingError
+        raise SatexpError(str(e)) from None
+    return EXIT_OK
+
+
+def cmd_export(args: argparse.Namespace) -> int:
+    """``satexp export``: signals of a run as CSV or Parquet."""
+    d = _run_dir(args, args.run)
+    try:
+        from .export import export_run
+    except ImportError as e:
+        raise SatexpError(f"export is not available: {e}") from None
+    try:
+        paths = export_run(d, args.format)
+    except ValueError as e:
+        raise SatexpError(str(e)) from None
+    for p in paths:
+        print(p)
+    return EXIT_OK
+
+
+# ------------------------------------------------------------------ parser
+def _runs_dir_arg(p: argparse.ArgumentParser) -> None:
+    from .runner import runs_dir_default
+
+    p.add_argument("--runs-dir", default=str(runs_dir_default()), metavar="DIR",
+                   help="directory of runs and registry.sqlite (default: $SATEXP_RUNS_DIR or ./runs)")
+
+
+def build_parser() -> argparse.ArgumentParser:
+    """The argparse parser of ``satexp`` (one sub-parser per command, each with an example)."""
+    fmt = argparse.RawDescriptionHelpFormatter
+    top = _Parser(prog="satexp", formatter_class=fmt,
+                  description="Reproduce and extend Gao (2005): NN compensation of actuator saturation.",
+                  epilog="examples:\n  satexp list\n  satexp run pendulum\n  satexp runs pendulum --where 'nn.e1_rms<0.05'\n"
+                         "  satexp show latest\n\n`satexp COMMAND --help` for each command.")
+    top.add_argument("--version", action="version", version=f"satexp {__version__}")
+    sub = top.add_subparsers(dest="command", metavar="COMMAND", parser_class=_Parser)
+
+    p = sub.add_parser("list", help="experiments, their cases and the figures they reproduce", formatter_class=fmt,
+                       epilog="example:\n  satexp list")
+    p.set_defaults(func=cmd_list)
+
+    p = sub.add_parser("run", help="run an experiment (every case; one run per seed)", formatter_class=fmt,
+                       description="Run the cases of an experiment. One run = one (experiment, seed) holding "
+                                   "all its cases, stored in RUNS_DIR/<run-id>/ and registered in "
+                                   "RUNS_DIR/registry.sqlite.",
+                       epilog="examples:\n"
+                              "  satexp run pendulum                       # every case, the spec's seed\n"
+                              "  satexp run flexible_sine --case nn --seed appendix\n"
+                              "  satexp run twolink --seeds 0:10 --no-record   # seeds 0..9, ten runs\n"
+                              "  satexp run pendulum --set nn.S=10 --set t_final=5\n"
+                              "  satexp run pendulum --set case.nn.nn.S=10     # one case only\n"
+                              "  satexp run pendulum --set 'Kv=[12]' --engine python\n\n"
+                              "--set values are TOML values (numbers, true/false, [lists], \"strings\"; "
+                              "a bare word is a string).\nexit status: 0 ok, 1 diverged or failed, "
+                              "2 bad arguments, 130 interrupted.")
+    p.add_argument("experiment", help="experiment name (see `satexp list`)")
+    p.add_argument("--case", action="append", metavar="C", help="run only this case (repeatable)")
+    g = p.add_mutually_exclusive_group()
+    g.add_argument("--seed", metavar="N", help="seed of the random first layers, or 'appendix' for "
+                                               "Appendix A's srand(10000) initialiser (default: the spec's)")
+    g.add_argument("--seeds", metavar="A:B", help="one run per seed A..B-1")
+    p.add_argument("--engine", default="c", choices=("c", "python"),
+                   help="c: the C core (default); python: the numpy reference (slow)")
+    p.add_argument("--set", action="append", metavar="KEY=VALUE",
+                   help="override a parameter of every case (nn.S=10), or of one (case.nn.nn.S=10)")
+    p.add_argument("--no-record", action="store_true", help="do not write the .rrd recording")
+    _runs_dir_arg(p)
+    p.set_defaults(func=cmd_run)
+
+    p = sub.add_parser("runs", help="table of past runs", formatter_class=fmt,
+                       epilog="examples:\n  satexp runs\n  satexp runs pendulum --where 'nn.e1_rms<0.05' --where status=ok\n"
+                              "  satexp runs --where 'sat_frac>0.1' --show W_norm_final\n\n"
+                              "--where KEY OP VALUE, OP one of < <= > >= = !=; KEY a run column (status, seed, "
+                              "engine, experiment), a metric or parameter of any case (e1_rms, nn.S) or of one "
+                              "case (nn.e1_rms, pd.Kv[0]).")
+    p.add_argument("experiment", nargs="?", help="only this experiment")
+    p.add_argument("--where", action="append", metavar="COND", help="filter, e.g. 'nn.e1_rms<0.05' (repeatable)")
+    p.add_argument("--show", action="append", metavar="KEY", help="also show this metric (repeatable)")
+    p.add_argument("--limit", type=int, metavar="N", help="only the last N runs")
+    _runs_dir_arg(p)
+    p.set_defaults(func=cmd_runs)
+
+    p = sub.add_parser("show", help="spec, metrics, environment and files of one run", formatter_class=fmt,
+                       epilog="examples:\n  satexp show pendulum-s0-20250101-120000-a1b2c3\n  satexp show pendulum-s0   "
+                              "# a unique prefix\n  satexp show latest")
+    p.add_argument("run", help="run id, unique prefix, 'latest', or a run directory")
+    _runs_dir_arg(p)
+    p.set_defaults(func=cmd_show)
+
+    p = sub.add_parser("compare", help="metrics of runs side by side", formatter_class=fmt,
+                       epilog="example:\n  satexp compare pendulum-s0-2025 pendulum-s1-2025")
+    p.add_argument("runs", nargs="+", metavar="RUN", help="two or more runs")
+    _runs_dir_arg(p)
+    p.set_defaults(func=cmd_compare)
+
+    p = sub.add_parser("rerun", help="recompute a run and check it bit for bit", formatter_class=fmt,
+                       epilog="example:\n  satexp rerun latest\n\nexit status 1 when any signal differs.")
+    p.add_argument("run", help="run id, unique prefix, 'latest', or a run directory")
+    _runs_dir_arg(p)
+    p.set_defaults(func=cmd_rerun)
+
+    p = sub.add_parser("view", help="open a run's recording in the Rerun viewer", formatter_class=fmt,
+                       epilog="examples:\n  satexp view latest\n  satexp view latest --web")
+    p.add_argument("run", help="run id, unique prefix, 'latest', or a run directory")
+    p.add_argument("--web", action="store_true", help="web viewer in the browser instead of the native one")
+    _runs_dir_arg(p)
+    p.set_defaults(func=cmd_view)
+
+    p = sub.add_parser("export", help="export a run's signals as CSV or Parquet", formatter_class=fmt,
+                       epilog="example:\n  satexp export latest --format parquet")
+    p.add_argument("run", help="run id, unique prefix, 'latest', or a run directory")
+    p.add_argument("--format", required=True, choices=("csv", "parquet"), help="output format")
+    _runs_dir_arg(p)
+    p.set_defaults(func=cmd_export)
+    return top
+
+
+def main(argv: Sequence[str] | None = None) -> int:
+    """Entry point of the ``satexp`` console script.
+
+    Parameters
+    ----------
+    argv : sequence of str, optional
+        Arguments (default ``sys.argv[1:]``).
+
+    Returns
+    -------
+    int
+        Exit status.
+    """
+    argv = list(sys.argv[1:] if argv is None else argv)
+    try:
+        args = build_parser().parse_args(argv)
+        if not getattr(args, "command", None):
+            build_parser().print_help()
+            return EXIT_USAGE
+        args.argv = argv
+        return int(args.func(args))
+    except SatexpError as e:
+        print(f"satexp: error: {e}", file=sys.stderr)
+        return e.exit_code
+    except KeyboardInterrupt:
+        print("satexp: interrupted", file=sys.stderr)
+        return EXIT_INTERRUPTED
+    except BrokenPipeError:  # pragma: no cover - `satexp runs | head`
+        return EXIT_OK
+    except SystemExit as e:  # --help, --version
+        return e.code if isinstance(e.code, int) else EXIT_OK
+
+
+if __name__ == "__main__":  # pragma: no cover
+    sys.exit(main())

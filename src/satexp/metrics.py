@@ -1,0 +1,151 @@
+"""Metrics of one case of one run (every one defined in docs/metrics.md).
+
+All metrics are plain floats computed from the signals of a
+:class:`~satexp.signals.SimResult` (the samples computed, so a diverged run
+gets the metrics up to the divergence).  Names are flat strings, so they can
+be queried in the registry (``satexp runs --where 'nn.e1_rms<0.05'``):
+
+``<e>_rms``, ``<e>_max``
+    RMS and max |e| of each tracking-error component over the whole run
+    (``e1``, ``e2``; ``e1``, ``e2``, ``e1_dot``, ``e2_dot`` for the two-link arm).
+``<e>_rms_half2``, ``<e>_max_half2``
+    The same over the second half, t >= t_end / 2.
+``<tau>_sat_frac``, ``sat_frac``
+    Fraction of samples with that actuator output at a limit (u outside the
+    linear range of (1.1)); ``sat_frac``: any joint at a limit.
+``<u>_sq_int``, ``<tau>_sq_int``
+    Integral of u^2 dt and tau^2 dt, trapezoid rule.
+``W_norm_final``, ``W_norm_max``
+    Final and max Frobenius norm of the NN second-layer weights (2.2).
+``qf1_rms``, ``qf1_max``, ... (flexible link)
+    RMS and max |q_f| of each flexible mode.
+``tau_F_sat_frac``, ``WF_norm_final``, ``WF_norm_max`` (flexible link)
+    Fast actuator output at a limit; final and max ||W_F||_F.
+``t_end``, ``n_samples``
+    Time of the last sample computed, number of samples.
+"""
+
+from __future__ import annotations
+
+import math
+
+import numpy as np
+
+from .params import Actuator, Params
+from .signals import SimResult, catalogue
+
+# |tau - limit| <= AT_LIMIT_RTOL * (tau_max - tau_min) counts as "at the limit".
+AT_LIMIT_RTOL = 1e-9
+
+
+def rms(a: np.ndarray) -> float:
+    """Root mean square of a 1-D array (NaN when empty)."""
+    a = np.asarray(a, dtype=np.float64)
+    return float(np.sqrt(np.mean(a * a))) if a.size else math.nan
+
+
+def max_abs(a: np.ndarray) -> float:
+    """max |a| of a 1-D array (NaN when empty)."""
+    a = np.asarray(a, dtype=np.float64)
+    return float(np.max(np.abs(a))) if a.size else math.nan
+
+
+def trapezoid(y: np.ndarray, t: np.ndarray) -> float:
+    """Trapezoid-rule integral of ``y`` over ``t`` (0 for fewer than two samples)."""
+    y = np.asarray(y, dtype=np.float64)
+    t = np.asarray(t, dtype=np.float64)
+    if y.size < 2:
+        return 0.0
+    return float(np.sum(0.5 * (y[1:] + y[:-1]) * np.diff(t)))
+
+
+def at_limit(tau: np.ndarray, act: Actuator) -> np.ndarray:
+    """Boolean mask: the actuator output sits at tau_max or tau_min.
+
+    ``tau = sat(u)`` (1.1) equals a limit exactly when ``u`` is outside the
+    linear range ``(tau_min/m, tau_max/m)``; a tolerance of
+    :data:`AT_LIMIT_RTOL` times the range absorbs rounding.
+
+    Parameters
+    ----------
+    tau : ndarray
+        Actuator output.
+    act : Actuator
+        Its limits.
+
+    Returns
+    -------
+    ndarray of bool
+    """
+    tol = AT_LIMIT_RTOL * (act.tau_max - act.tau_min)
+    tau = np.asarray(tau, dtype=np.float64)
+    return (np.abs(tau - act.tau_max) <= tol) | (np.abs(tau - act.tau_min) <= tol)
+
+
+def _cols(a: np.ndarray) -> np.ndarray:
+    a = np.asarray(a, dtype=np.float64)
+    return a.reshape(-1, 1) if a.ndim == 1 else a
+
+
+def case_metrics(p: Params, res: SimResult) -> dict[str, float]:
+    """Every metric of one case.
+
+    Parameters
+    ----------
+    p : Params
+        The case (limits, plant).
+    res : SimResult
+        Its signals (possibly partial, on divergence).
+
+    Returns
+    -------
+    dict of str to float
+        NaN where a metric is undefined (no samples).
+    """
+    labels = {s.name: s.labels for s in catalogue(p)}
+    sig = res.signals
+    t = np.asarray(res.t, dtype=np.float64)
+    n = t.shape[0]
+    m: dict[str, float] = {"n_samples": float(n), "t_end": float(t[-1]) if n else math.nan}
+    late = t >= (t[-1] / 2.0) if n else np.zeros(0, dtype=bool)
+
+    e = _cols(sig["e"])
+    for j, lab in enumerate(labels["e"]):
+        col = e[:, j]
+        m[f"{lab}_rms"] = rms(col)
+        m[f"{lab}_max"] = max_abs(col)
+        m[f"{lab}_rms_half2"] = rms(col[late])
+        m[f"{lab}_max_half2"] = max_abs(col[late])
+
+    tau = _cols(sig["tau"])
+    u = _cols(sig["u"])
+    any_lim = np.zeros(n, dtype=bool)
+    for j, lab in enumerate(labels["tau"]):
+        lim = at_limit(tau[:, j], p.actuator)
+        any_lim |= lim
+        m[f"{lab}_sat_frac"] = float(np.mean(lim)) if n else math.nan
+        m[f"{lab}_sq_int"] = trapezoid(tau[:, j] ** 2, t)
+    m["sat_frac"] = float(np.mean(any_lim)) if n else math.nan
+    for j, lab in enumerate(labels["u"]):
+        m[f"{lab}_sq_int"] = trapezoid(u[:, j] ** 2, t)
+
+    wn = np.asarray(sig["nn_wnorm"], dtype=np.float64).reshape(-1)
+    m["W_norm_final"] = float(wn[-1]) if n else math.nan
+    m["W_norm_max"] = float(np.max(wn)) if n else math.nan
+
+    if p.plant == "flexible":
+        qf = _cols(sig["qf"])
+        for j, lab in enumerate(labels["qf"]):
+            m[f"{lab}_rms"] = rms(qf[:, j])
+            m[f"{lab}_max"] = max_abs(qf[:, j])
+        tf = np.asarray(sig["tau_F"], dtype=np.float64).reshape(-1)
+        m["tau_F_sat_frac"] = float(np.mean(at_limit(tf, p.actuator))) if n else math.nan
+        wf = np.asarray(sig["nnf_wnorm"], dtype=np.float64).reshape(-1)
+        m["WF_norm_final"] = float(wf[-1]) if n else math.nan
+        m["WF_norm_max"] = float(np.max(wf)) if n else math.nan
+    return m
+
+
+def jsonable(m: dict[str, float]) -> dict[str, float | None]:
+    """Metrics with non-finite values replaced by ``None`` (strict JSON)."""
+    return {k: (v if math.isfinite(v) else None) for k, v in m.items()}

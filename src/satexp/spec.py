@@ -1,0 +1,741 @@
+"""Experiment specs: ``experiments/*.toml`` -> validated, resolved :class:`Params` per case.
+
+A spec file has four kinds of table::
+
+    [experiment]            # name, title, section, base, description, assumptions, seed
+    [params]                # overrides common to every case (Params field names)
+    [case.<name>]           # description, optional base or extends
+    [case.<name>.params]    # the case's own overrides
+    [[figure]]              # id, title, cases, signals, components, limits
+
+Resolution of one case, later layers win::
+
+    base(case.base or experiment.base)  ->  [params]  ->  the cases it extends
+    (root first)  ->  [case.<name>.params]  ->  --set KEY=VALUE  ->  --set case.<name>.KEY=VALUE
+
+The allowed keys and their types are *derived from the dataclasses*
+(:class:`~satexp.params.Params` and its nested tables for the parameters,
+:class:`ExperimentMeta`, :class:`CaseTable` and :class:`~satexp.figures.Figure`
+for the rest), so nothing is listed twice.  Every mistake raises a
+:class:`~satexp.errors.SpecError` whose message is one line naming the file (or
+``--set``), the key and what was expected.
+"""
+
+from __future__ import annotations
+
+import dataclasses
+import math
+import os
+import tomllib
+import types
+import typing
+from dataclasses import dataclass, field
+from pathlib import Path
+from typing import Any
+
+from .errors import SpecError
+from .figures import Figure
+from .params import BASES, LAWS, PLANTS, Params, base, from_dict
+from .signals import catalogue
+
+# Choices of the string-valued parameters (the dataclass gives the type only).
+REFERENCE_KINDS = ("sine", "bangbang")
+FAST_ERRS = ("zeta", "zeta_tilde")
+# Tracking laws available per plant: Brunovsky (3.3)-(3.9) is SISO, the
+# Lagrange filtered-error law (4.2)-(4.7) is the robot-arm form.
+# (the C core's sx_params_check accepts exactly these).
+LAWS_FOR_PLANT = {"pendulum": ("brunovsky",), "twolink": ("lagrange",), "flexible": ("brunovsky",)}
+MAX_SAMPLES = 50_000_000  # guard against t_final/dt typos (400 MB per column)
+
+
+# ---------------------------------------------------------------- schema tables
+@dataclass
+class ExperimentMeta:
+    """The ``[experiment]`` table.
+
+    Attributes
+    ----------
+    name : str
+        Must equal the file stem (``pendulum`` for ``pendulum.toml``).
+    title : str
+        One-line title.
+    section : str
+        Where in the dissertation, e.g. ``"Sec. 3.5"``.
+    base : str
+        Default base parameter set of the cases (:data:`satexp.params.BASES`).
+    description : str
+        What the experiment shows.
+    assumptions : list of str
+        Choices not stated in the text (also in docs/fidelity.md).
+    seed : int
+        Default seed of ``satexp run`` when none is given.
+    """
+
+    name: str
+    title: str
+    section: str
+    base: str
+    description: str = ""
+    assumptions: list[str] = field(default_factory=list)
+    seed: int = 0
+
+
+@dataclass
+class CaseTable:
+    """A ``[case.<name>]`` table.
+
+    Attributes
+    ----------
+    description : str
+        What the case is (e.g. "PD only, Figs. 3.2-3.3").
+    base : str
+        Base parameter set for this case (default: the experiment's); only on
+        cases that do not extend another.
+    extends : str
+        Name of a case whose overrides are applied first (e.g. ``nn`` extends
+        ``pd``: the NN case is the PD case plus the compensator).
+    params : dict
+        Overrides (Params field names; nested tables for actuator, reference,
+        nn, nnf).
+    """
+
+    description: str
+    base: str = ""
+    extends: str = ""
+    params: dict[str, Any] = field(default_factory=dict)
+
+
+@dataclass
+class Override:
+    """One ``--set`` (or programmatic) override.
+
+    Attributes
+    ----------
+    path : tuple of str
+        Params key path, e.g. ``("nn", "S")``.
+    value : Any
+        Already-parsed TOML value.
+    case : str or None
+        Only this case; ``None`` = every case.
+    origin : str
+        How it was given, for messages (``"--set nn.S=10"``).
+    """
+
+    path: tuple[str, ...]
+    value: Any
+    case: str | None = None
+    origin: str = ""
+
+
+@dataclass
+class CaseSpec:
+    """One case after loading (overrides validated, not yet resolved)."""
+
+    name: str
+    description: str
+    base: str
+    extends: str
+    params: dict[str, Any]
+
+
+@dataclass
+class ExperimentSpec:
+    """A loaded, validated experiment spec.
+
+    Attributes
+    ----------
+    path : Path
+        The TOML file.
+    meta : ExperimentMeta
+    params : dict
+        Common overrides.
+    cases : dict of str to CaseSpec
+        In file order.
+    figures : list of Figure
+    """
+
+    path: Path
+    meta: ExperimentMeta
+    params: dict[str, Any]
+    cases: dict[str, CaseSpec]
+    figures: list[Figure]
+
+    @property
+    def name(self) -> str:
+        """Experiment name."""
+        return self.meta.name
+
+    @property
+    def where(self) -> str:
+        """The file as shown in messages."""
+        return display_path(self.path)
+
+    def resolve(self, overrides: list[Override] | tuple[Override, ...] = (),
+                cases: list[str] | None = None) -> dict[str, Params]:
+        """Resolved :class:`Params` of each case (validated).
+
+        Parameters
+        ----------
+        overrides : list of Override
+            ``--set`` overrides, applied last, in order.
+        cases : list of str, optional
+            Only these cases (in this order); default all, in file order.
+
+        Returns
+        -------
+        dict of str to Params
+
+        Raises
+        ------
+        SpecError
+            One line naming the file (or ``--set``) and key.
+        """
+        names = list(self.cases) if not cases else list(cases)
+        for c in names:
+            if c not in self.cases:
+                raise SpecError(self.where, "case", f"unknown case {c!r} of experiment {self.name!r} "
+                                f"(cases: {', '.join(self.cases)})")
+        for o in overrides:
+            if o.case is not None and o.case not in self.cases:
+                raise SpecError(o.origin or "--set", f"case.{o.case}",
+                                f"unknown case {o.case!r} of experiment {self.name!r} "
+                                f"(cases: {', '.join(self.cases)})")
+        out = {c: self._resolve_case(c, overrides) for c in names}
+        self._check_figures(out)
+        return out
+
+    # ------------------------------------------------------------ internals
+    def _chain(self, name: str) -> list[CaseSpec]:
+        chain: list[CaseSpec] = []
+        seen: set[str] = set()
+        c: str = name
+        while c:
+            if c in seen:
+                raise SpecError(self.where, f"case.{name}.extends",
+                                f"cycle in 'extends': {' -> '.join([x.name for x in chain] + [c])}")
+            seen.add(c)
+            spec = self.cases[c]
+            chain.append(spec)
+            c = spec.extends
+        return chain[::-1]
+
+    def _resolve_case(self, name: str, overrides: list[Override] | tuple[Override, ...]) -> Params:
+        chain = self._chain(name)
+        root = chain[0]
+        bname = root.base or self.meta.base
+        bkey = f"case.{root.name}.base" if root.base else "experiment.base"
+        d = base(bname).to_dict()
+        prov: dict[str, tuple[int, str, str]] = {}
+        layer = 0
+        _apply(d, self.params, prov, (layer, self.where, "params"))
+        for c in chain:
+            layer += 1
+            _apply(d, c.params, prov, (layer, self.where, f"case.{c.name}.params"))
+        for o in overrides:
+            if o.case is None or o.case == name:
+                layer += 1
+                _apply(d, _nest(o.path, o.value), prov, (layer, o.origin or "--set", ""))
+        p = from_dict(d)
+        for paths, msg in check_params(p):
+            where, key = _blame(paths, prov, self.where, bkey, bname)
+            raise SpecError(where, key, f"{msg} (case {name!r})")
+        return p
+
+    def _check_figures(self, resolved: dict[str, Params]) -> None:
+        for i, fig in enumerate(self.figures):
+            key = f"figure[{i}]"
+            for c in fig.cases:
+                if c not in self.cases:
+                    raise SpecError(self.where, f"{key}.cases",
+                                    f"figure {fig.id}: unknown case {c!r} (cases: {', '.join(self.cases)})")
+            for c in fig.cases:
+                if c not in resolved:
+                    continue
+                cat = {s.name: s for s in catalogue(resolved[c])}
+                for s in fig.signals:
+                    if s not in cat:
+                        raise SpecError(self.where, f"{key}.signals",
+                                        f"figure {fig.id}: no signal {s!r} for case {c!r} "
+                                        f"(plant {resolved[c].plant!r} has: {', '.join(cat)})")
+                    for k in fig.components:
+                        if not 0 <= k < cat[s].width:
+                            raise SpecError(self.where, f"{key}.components",
+                                            f"figure {fig.id}: component {k} out of range for signal "
+                                            f"{s!r} of width {cat[s].width}")
+
+
+# ------------------------------------------------------------------ type checks
+def _type_name(tp: Any) -> str:
+    origin = typing.get_origin(tp)
+    if tp is float:
+        return "a finite number"
+    if tp is int:
+        return "an integer"
+    if tp is bool:
+        return "true or false"
+    if tp is str:
+        return "a string"
+    if origin is list:
+        return f"a list of {_type_name(typing.get_args(tp)[0]).removeprefix('a ').removeprefix('an ')}s"
+    if origin is tuple:
+        args = typing.get_args(tp)
+        return f"a list of {len(args)} numbers"
+    if dataclasses.is_dataclass(tp) or origin is dict:
+        return "a table"
+    return str(tp)
+
+
+def _describe(v: Any) -> str:
+    if isinstance(v, bool):
+        return f"boolean {str(v).lower()}"
+    if isinstance(v, str):
+        return f"string {v!r}"
+    if isinstance(v, (int, float)):
+        return f"{type(v).__name__} {v!r}"
+    if isinstance(v, list):
+        return f"list {v!r}" if len(repr(v)) < 60 else f"a list of {len(v)} items"
+    if isinstance(v, dict):
+        return "a table"
+    return f"{type(v).__name__} {v!r}"
+
+
+def _unwrap_optional(tp: Any) -> Any:
+    origin = typing.get_origin(tp)
+    if origin in (typing.Union, types.UnionType):
+        args = [a for a in typing.get_args(tp) if a is not type(None)]
+        return args[0]
+    return tp
+
+
+def coerce(value: Any, tp: Any, where: str, key: str) -> Any:
+    """Check ``value`` against the type ``tp`` and return it in canonical form.
+
+    Floats must be finite (ints are accepted and converted); ints must be
+    ints; lists and fixed-length tuples are checked element-wise (returned as
+    lists); dataclass types must be tables with known keys (partial tables
+    allowed: this checks overrides).
+
+    Parameters
+    ----------
+    value : Any
+        A value parsed from TOML.
+    tp : type
+        The annotation of the field.
+    where, key : str
+        File (or ``--set ...``) and dotted key, for the message.
+
+    Returns
+    -------
+    Any
+
+    Raises
+    ------
+    SpecError
+    """
+    tp = _unwrap_optional(tp)
+    origin = typing.get_origin(tp)
+    bad = SpecError(where, key, f"expected {_type_name(tp)}, got {_describe(value)}")
+    if tp is Any:
+        return value
+    if tp is bool:
+        if not isinstance(value, bool):
+            raise bad
+        return value
+    if tp is int:
+        if isinstance(value, bool) or not isinstance(value, int):
+            raise bad
+        return value
+    if tp is float:
+        if isinstance(value, bool) or not isinstance(value, (int, float)):
+            raise bad
+        if not math.isfinite(value):
+            raise SpecError(where, key, f"expected a finite number, got {value!r}")
+        return float(value)
+    if tp is str:
+        if not isinstance(value, str):
+            raise bad
+        return value
+    if origin is list:
+        if not isinstance(value, list):
+            raise bad
+        (et,) = typing.get_args(tp)
+        return [coerce(v, et, where, f"{key}[{i}]") for i, v in enumerate(value)]
+    if origin is tuple:
+        args = typing.get_args(tp)
+        if not isinstance(value, list) or len(value) != len(args):
+            raise bad
+        return [coerce(v, t, where, f"{key}[{i}]") for i, (v, t) in enumerate(zip(value, args))]
+    if origin is dict:
+        if not isinstance(value, dict):
+            raise bad
+        return value
+    if isinstance(tp, type) and dataclasses.is_dataclass(tp):
+        if not isinstance(value, dict):
+            raise bad
+        return check_table(value, tp, where, key, partial=True)
+    raise SpecError(where, key, f"unsupported type {tp!r}")  # pragma: no cover
+
+
+def _hints(cls: type) -> dict[str, Any]:
+    return typing.get_type_hints(cls)
+
+
+def _unknown(where: str, key: str, k: str, allowed: list[str], what: str) -> SpecError:
+    full = f"{key}.{k}" if key else k
+    import difflib
+
+    close = difflib.get_close_matches(k, allowed, n=1)
+    hint = f"; did you mean {close[0]!r}?" if close else ""
+    shown = ", ".join(allowed) if len(allowed) <= 12 else ", ".join(allowed[:12]) + ", ..."
+    return SpecError(where, full, f"unknown key {k!r} in {what} (expected one of: {shown}){hint}")
+
+
+def check_table(table: dict[str, Any], cls: type, where: str, key: str, partial: bool = False,
+                skip: tuple[str, ...] = ()) -> dict[str, Any]:
+    """Check a TOML table against a dataclass: known keys, types, required fields.
+
+    Parameters
+    ----------
+    table : dict
+    cls : dataclass type
+    where, key : str
+        File and dotted key of the table.
+    partial : bool
+        Overrides: no field is required.
+    skip : tuple of str
+        Keys checked by the caller (left as they are).
+
+    Returns
+    -------
+    dict
+        Canonical values.
+    """
+    hints = _hints(cls)
+    flds = {f.name: f for f in dataclasses.fields(cls)}
+    what = f"[{key}]" if key else "the file"
+    out: dict[str, Any] = {}
+    for k, v in table.items():
+        if k not in flds:
+            raise _unknown(where, key, k, list(flds), what)
+        full = f"{key}.{k}" if key else k
+        out[k] = v if k in skip else coerce(v, hints[k], where, full)
+    if not partial:
+        for name, f in flds.items():
+            if (f.default is dataclasses.MISSING and f.default_factory is dataclasses.MISSING
+                    and name not in table):
+                full = f"{key}.{name}" if key else name
+                raise SpecError(where, full, f"missing required field ({_type_name(hints[name])})")
+    return out
+
+
+# ---------------------------------------------------------------- resolution
+def _nest(path: tuple[str, ...], value: Any) -> dict[str, Any]:
+    d: Any = value
+    for k in reversed(path):
+        d = {k: d}
+    return d
+
+
+def _apply(d: dict[str, Any], over: dict[str, Any], prov: dict[str, tuple[int, str, str]],
+           origin: tuple[int, str, str], _path: str = "") -> None:
+    """Deep-merge validated overrides into a Params dict, recording where each leaf came from.
+
+    ``origin`` is (layer, where, key prefix); an empty prefix means the key is
+    shown as the Params path itself (``--set``).
+    """
+    layer, where, prefix = origin
+    for k, v in over.items():
+        path = f"{_path}.{k}" if _path else k
+        if isinstance(v, dict) and isinstance(d.get(k), dict):
+            _apply(d[k], v, prov, origin, path)
+        else:
+            d[k] = v
+            prov[path] = (layer, where, f"{prefix}.{path}" if prefix else path)
+
+
+def _blame(paths: list[str], prov: dict[str, tuple[int, str, str]], file: str, bkey: str,
+           bname: str) -> tuple[str, str]:
+    """Where to point for a violation involving ``paths``: the latest override among them."""
+    hits = [(prov[p][0], -i, prov[p]) for i, p in enumerate(paths) if p in prov]
+    if hits:
+        _, _, (_, where, key) = max(hits)
+        return where, key
+    return file, f"{bkey} ({bname!r}: {paths[0]})"
+
+
+def check_params(p: Params) -> list[tuple[list[str], str]]:
+    """Domain checks of a resolved :class:`Params`.
+
+    Parameters
+    ----------
+    p : Params
+
+    Returns
+    -------
+    list of (paths, message)
+        Every violation; ``paths`` are the Params keys involved, most specific
+        first.  Empty when ``p`` is valid.
+    """
+    errs: list[tuple[list[str], str]] = []
+
+    def need(ok: bool, paths: list[str], msg: str) -> None:
+        if not ok:
+            errs.append((paths, msg))
+
+    need(p.plant in PLANTS, ["plant"], f"plant must be one of {', '.join(PLANTS)}, got {p.plant!r}")
+    if errs:
+        return errs
+    need(p.law in LAWS, ["law"], f"law must be one of {', '.join(LAWS)}, got {p.law!r}")
+    if errs:
+        return errs
+    need(p.law in LAWS_FOR_PLANT[p.plant], ["law", "plant"],
+         f"law {p.law!r} is not available for plant {p.plant!r} (use {' or '.join(LAWS_FOR_PLANT[p.plant])})")
+    need(p.dt > 0, ["dt"], f"dt must be > 0, got {p.dt!r}")
+    need(p.t_final > 0, ["t_final"], f"t_final must be > 0, got {p.t_final!r}")
+    if p.dt > 0 and p.t_final > 0:
+        need(p.t_final / p.dt <= MAX_SAMPLES, ["t_final", "dt"],
+             f"t_final/dt = {p.t_final / p.dt:.3g} samples exceeds {MAX_SAMPLES:.0e}")
+    a = p.actuator
+    need(a.tau_min < a.tau_max, ["actuator.tau_min", "actuator.tau_max"],
+         f"actuator.tau_min must be < actuator.tau_max (1.1), got tau_min={a.tau_min!r} >= tau_max={a.tau_max!r}")
+    need(a.slope > 0, ["actuator.slope"], f"actuator.slope m must be > 0 (1.1), got {a.slope!r}")
+    for nm in ("nn", "nnf"):
+        n = getattr(p, nm)
+        need(n.n_hidden >= 1, [f"{nm}.n_hidden"], f"{nm}.n_hidden (hidden layer size L) must be >= 1, got {n.n_hidden}")
+        need(n.S >= 0, [f"{nm}.S"], f"{nm}.S (learning rate) must be >= 0, got {n.S!r}")
+        need(n.k >= 0, [f"{nm}.k"], f"{nm}.k (e-modification gain) must be >= 0, got {n.k!r}")
+        for rk in ("v_range", "v0_range"):
+            lo, hi = getattr(n, rk)
+            need(lo <= hi, [f"{nm}.{rk}"], f"{nm}.{rk} must be [low, high] with low <= high, got [{lo}, {hi}]")
+    nj, nx = p.nj, p.nx
+
+    def length(name: str, n: int, why: str) -> None:
+        v = _get(p, name)
+        need(len(v) == n, [name, "plant"], f"{name} must have {n} entries ({why}), got {len(v)}")
+
+    length("Kv", nj, f"one per joint of plant {p.plant!r}")
+    if p.law == "brunovsky":
+        length("lam", 2, "K = [k1, 1] of (3.4)")
+        if len(p.lam) == 2:
+            need(p.lam[1] == 1.0, ["lam"], f"lam[1] must be 1 for the Brunovsky law (K = [k1, 1], (3.4)), got {p.lam[1]!r}")
+    else:
+        length("lam", nj, f"Lambda = diag, one per joint (4.3) of plant {p.plant!r}")
+    length("x0", nx, f"plant state of {p.plant!r}")
+    length("td_amp", 2, "tau_d of (4.27)")
+    for name, n in (("AF", 16), ("BF", 4), ("KffT_inv", 4), ("Hff_inv", 4), ("Vfr", 2), ("Bf", 2),
+                    ("zeta0", 4), ("zeta_hat0", 4), ("KF", 4)):
+        length(name, n, "flexible-link model, Appendix A")
+    r = p.reference
+    need(r.kind in REFERENCE_KINDS, ["reference.kind"],
+         f"reference.kind must be one of {', '.join(REFERENCE_KINDS)}, got {r.kind!r}")
+    if r.kind == "sine":
+        length("reference.amp", nj, "one per joint")
+        length("reference.phase", nj, "one per joint")
+    if r.kind == "bangbang":
+        need(r.T > 0, ["reference.T"], f"reference.T must be > 0, got {r.T!r}")
+    need(p.fast_err in FAST_ERRS, ["fast_err"],
+         f"fast_err must be one of {', '.join(FAST_ERRS)} (learning signal of (6.35)), got {p.fast_err!r}")
+    if p.plant != "flexible":
+        need(not p.fast_on, ["fast_on", "plant"], f"fast_on applies to plant 'flexible' only (plant is {p.plant!r})")
+        need(not p.nnf.on, ["nnf.on", "plant"], f"nnf.on applies to plant 'flexible' only (plant is {p.plant!r})")
+    if p.plant == "pendulum":
+        need(p.pend_g != 0, ["pend_g"], "pend_g (input gain g of (3.30)) must be non-zero")
+    if p.plant == "flexible":
+        need(p.flex_g != 0, ["flex_g"], "flex_g (input gain of the slow subsystem) must be non-zero")
+        need(p.eps > 0, ["eps"], f"eps (6.46) must be > 0, got {p.eps!r}")
+    if p.plant == "twolink":
+        for nm in ("m2", "l1", "l2"):
+            need(getattr(p, nm) > 0, [nm], f"{nm} (4.25) must be > 0, got {getattr(p, nm)!r}")
+        need(p.m1 >= 0, ["m1"], f"m1 (4.25) must be >= 0, got {p.m1!r}")
+    need(p.fM >= 0, ["fM"], f"fM (robust-term bound) must be >= 0, got {p.fM!r}")
+    need(p.tauM >= 0, ["tauM"], f"tauM must be >= 0, got {p.tauM!r}")
+    need(p.epsM >= 0, ["epsM"], f"epsM (robust-term bound of (6.34)) must be >= 0, got {p.epsM!r}")
+    return errs
+
+
+def _get(p: Any, path: str) -> Any:
+    for k in path.split("."):
+        p = getattr(p, k)
+    return p
+
+
+# ------------------------------------------------------------------- loading
+def display_path(path: Path) -> str:
+    """``path`` relative to the working directory when inside it, else absolute."""
+    try:
+        rel = os.path.relpath(path)
+    except ValueError:  # pragma: no cover - other drive on Windows
+        return str(path)
+    return rel if not rel.startswith("..") else str(path)
+
+
+def load_spec(path: Path | str) -> ExperimentSpec:
+    """Parse and validate one experiment spec.
+
+    Parameters
+    ----------
+    path : Path or str
+        The TOML file.
+
+    Returns
+    -------
+    ExperimentSpec
+        Every case resolves (checked here once, without overrides).
+
+    Raises
+    ------
+    SpecError
+        Unknown key, wrong type, missing field, out-of-domain value, unknown
+        case/signal in a figure; one line naming the file and key.
+    """
+    path = Path(path)
+    where = display_path(path)
+    try:
+        raw = tomllib.loads(path.read_text(encoding="utf-8"))
+    except FileNotFoundError:
+        raise SpecError(where, "", "no such file") from None
+    except tomllib.TOMLDecodeError as e:
+        raise SpecError(where, "", f"invalid TOML: {e}") from None
+    allowed = ["experiment", "params", "case", "figure"]
+    for k in raw:
+        if k not in allowed:
+            raise _unknown(where, "", k, allowed, "the file")
+    if "experiment" not in raw:
+        raise SpecError(where, "experiment", "missing required table [experiment]")
+    if not isinstance(raw["experiment"], dict):
+        raise SpecError(where, "experiment", "expected a table [experiment]")
+    meta = ExperimentMeta(**check_table(raw["experiment"], ExperimentMeta, where, "experiment"))
+    if meta.name != path.stem:
+        raise SpecError(where, "experiment.name", f"must equal the file name {path.stem!r}, got {meta.name!r}")
+    if meta.seed < 0:
+        raise SpecError(where, "experiment.seed", f"must be >= 0, got {meta.seed}")
+    if meta.base not in BASES:
+        raise SpecError(where, "experiment.base", f"unknown base {meta.base!r} (expected one of: {', '.join(BASES)})")
+    params = coerce(raw.get("params", {}), Params, where, "params")
+
+    rcases = raw.get("case")
+    if not isinstance(rcases, dict) or not rcases:
+        raise SpecError(where, "case", "at least one [case.<name>] table is required")
+    cases: dict[str, CaseSpec] = {}
+    for cname, ct in rcases.items():
+        key = f"case.{cname}"
+        if not isinstance(ct, dict):
+            raise SpecError(where, key, f"expected a table [case.{cname}], got {_describe(ct)}")
+        t = check_table(ct, CaseTable, where, key, skip=("params",))
+        t["params"] = coerce(ct.get("params", {}), Params, where, f"{key}.params")
+        cs = CaseSpec(name=cname, description=t["description"], base=t.get("base", ""),
+                      extends=t.get("extends", ""), params=t["params"])
+        if cs.base and cs.base not in BASES:
+            raise SpecError(where, f"{key}.base", f"unknown base {cs.base!r} (expected one of: {', '.join(BASES)})")
+        if cs.base and cs.extends:
+            raise SpecError(where, f"{key}.base", "give either base or extends, not both (the extended case sets the base)")
+        cases[cname] = cs
+    for cs in cases.values():
+        if cs.extends and cs.extends not in cases:
+            raise SpecError(where, f"case.{cs.name}.extends",
+                            f"unknown case {cs.extends!r} (cases: {', '.join(cases)})")
+
+    rfigs = raw.get("figure", [])
+    if not isinstance(rfigs, list):
+        raise SpecError(where, "figure", "expected an array of tables [[figure]]")
+    figures: list[Figure] = []
+    ids: set[str] = set()
+    for i, ft in enumerate(rfigs):
+        key = f"figure[{i}]"
+        if not isinstance(ft, dict):
+            raise SpecError(where, key, "expected a table [[figure]]")
+        fig = Figure(**check_table(ft, Figure, where, key))
+        if fig.id in ids:
+            raise SpecError(where, f"{key}.id", f"duplicate figure id {fig.id!r}")
+        if not fig.cases or not fig.signals:
+            raise SpecError(where, f"{key}.cases" if not fig.cases else f"{key}.signals",
+                            "must name at least one entry")
+        ids.add(fig.id)
+        figures.append(fig)
+    spec = ExperimentSpec(path=path, meta=meta, params=params, cases=cases, figures=figures)
+    spec.resolve()
+    return spec
+
+
+# ---------------------------------------------------------------- overrides
+def parse_value(text: str) -> Any:
+    """Parse the value of ``--set KEY=VALUE`` as a TOML value.
+
+    A bare word that is not TOML (``bangbang``) is taken as a string, so
+    ``--set reference.kind=bangbang`` works without quotes.
+
+    Parameters
+    ----------
+    text : str
+
+    Returns
+    -------
+    Any
+
+    Raises
+    ------
+    ValueError
+        Not a TOML value.
+    """
+    try:
+        return tomllib.loads(f"v = {text}")["v"]
+    except tomllib.TOMLDecodeError as e:
+        word = text.strip()
+        if word and all(ch.isalnum() or ch in "_-" for ch in word):
+            return word
+        raise ValueError(str(e)) from None
+
+
+def parse_override(arg: str) -> Override:
+    """Parse one ``--set`` argument (``nn.S=10``, ``Kv=[12]``, ``case.nn.nn.S=10``).
+
+    The key is checked against :class:`Params` here (unknown key, wrong type,
+    NaN/inf); the case name is checked when the spec is resolved.
+
+    Parameters
+    ----------
+    arg : str
+        ``KEY=VALUE``; ``case.<name>.KEY=VALUE`` for one case only.
+
+    Returns
+    -------
+    Override
+
+    Raises
+    ------
+    SpecError
+    """
+    where = f"--set {arg}"
+    if "=" not in arg:
+        raise SpecError(where, "", "expected KEY=VALUE, e.g. --set nn.S=10")
+    k, _, v = arg.partition("=")
+    k = k.strip()
+    parts = tuple(k.split("."))
+    if not k or any(not s for s in parts):
+        raise SpecError(where, "", f"bad key {k!r}: expected dotted Params field names, e.g. nn.S")
+    case = None
+    if parts[0] == "case":
+        if len(parts) < 3:
+            raise SpecError(where, k, "expected case.<name>.<key>=VALUE, e.g. case.nn.nn.S=10")
+        case, parts = parts[1], parts[2:]
+    try:
+        value = parse_value(v)
+    except ValueError as e:
+        raise SpecError(where, k, f"cannot parse value {v!r} as a TOML value ({e})") from None
+    key = ".".join(parts)
+    # walk the schema to give the full path in messages
+    cls: Any = Params
+    for i, part in enumerate(parts[:-1]):
+        hints = _hints(cls)
+        if part not in hints:
+            raise _unknown(where, ".".join(parts[:i]), part, list(hints), "Params" if i == 0 else ".".join(parts[:i]))
+        cls = hints[part]
+        if not dataclasses.is_dataclass(cls):
+            raise SpecError(where, key, f"{'.'.join(parts[:i + 1])} is not a table")
+    hints = _hints(cls)
+    last = parts[-1]
+    if last not in hints:
+        pre = ".".join(parts[:-1])
+        raise _unknown(where, pre, last, list(hints), pre or "Params")
+    value = coerce(value, hints[last], where, key)
+    return Override(path=parts, value=value, case=case, origin=where)

@@ -1,0 +1,54 @@
+"""Shared fixtures and helpers for the satexp test suite."""
+
+from __future__ import annotations
+
+import os
+import sys
+from pathlib import Path
+
+import numpy as np
+import pytest
+
+ROOT = Path(__file__).resolve().parents[1]
+if str(ROOT / "src") not in sys.path:  # a checkout without `pip install -e .`
+    sys.path.insert(0, str(ROOT / "src"))
+
+from satexp import engine  # noqa: E402
+from satexp.signals import SimResult  # noqa: E402
+
+# Under valgrind or the sanitizers the suite runs on shorter horizons (set by
+# the Makefile targets); the C driver csrc/tests/sx_driver.c covers full ones.
+SHORT = os.environ.get("SATEXP_TEST_SHORT") == "1"
+
+
+def horizon(full: float) -> float:
+    """The horizon a test uses: ``full``, or 0.5 s in short mode."""
+    return 0.5 if SHORT else full
+
+
+def require_core() -> None:
+    """Fail (not skip) when the C binding has not been built."""
+    if not engine.available():
+        pytest.fail("the C core is not built: run `make` first")
+
+
+def assert_signals_close(a: SimResult, b: SimResult, tol: float = 1e-9) -> None:
+    """Every signal of ``a`` and ``b`` agrees within ``tol``, absolute or relative
+    to the signal's largest magnitude.  A failure names the signal, the time and both values."""
+    assert a.status == b.status, f"status differs: {a.status!r} vs {b.status!r} ({a.message} | {b.message})"
+    assert a.n == b.n, f"sample counts differ: {a.n} vs {b.n}"
+    np.testing.assert_array_equal(a.t, b.t)
+    assert set(a.signals) == set(b.signals)
+    for name in sorted(a.signals):
+        x, y = a.signals[name], b.signals[name]
+        assert x.shape == y.shape, f"{name}: shapes {x.shape} vs {y.shape}"
+        scale = max(float(np.max(np.abs(x))) if x.size else 0.0, 1.0)
+        err = np.abs(x - y).reshape(x.shape[0], -1)
+        bad = err > tol * scale
+        if bad.any():
+            k, j = np.argwhere(bad)[0]
+            xv, yv = x.reshape(x.shape[0], -1)[k, j], y.reshape(y.shape[0], -1)[k, j]
+            pytest.fail(
+                f"signal {name}[{j}] differs at t = {a.t[k]:.4f} s: {a.engine} = {xv!r}, "
+                f"{b.engine} = {yv!r} (|diff| = {abs(xv - yv):.3e} > {tol:g} x {scale:.3g})"
+            )
