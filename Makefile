@@ -14,7 +14,7 @@ SRC = $(wildcard csrc/sx_*.c)
 OBJ = $(patsubst csrc/%.c,build/%.o,$(SRC))
 LIB = build/libsatexp.a
 
-.PHONY: all lib binding install test sanitize valgrind clean bench
+.PHONY: all lib binding install test sanitize valgrind check-tree clean bench
 
 all: install
 
@@ -46,18 +46,29 @@ test: install
 bench: lib
 	$(PYTHON) benchmarks/bench_core.py
 
-sanitize:
-	$(MAKE) clean
-	$(MAKE) binding CFLAGS="-O1 -g -fno-omit-frame-pointer -fsanitize=address,undefined -fno-sanitize-recover=all" SATEXP_LDFLAGS="-fsanitize=address,undefined"
-	ASAN_OPTIONS=detect_leaks=0 LD_PRELOAD="$$($(CC) -print-file-name=libasan.so) $$($(CC) -print-file-name=libubsan.so)" \
-	  UBSAN_OPTIONS=print_stacktrace=1:halt_on_error=1 $(PYTHON) -m pytest -q -x
-	$(MAKE) clean
-	$(MAKE) binding
+# The sanitizer and valgrind runs use a copy of the tree under build/ so the
+# normal build stays as it is; the suite runs there on short horizons
+# (SATEXP_TEST_SHORT=1), the C driver on full ones.
+CHECK_TREE = build/check-tree
+ASAN_ENV = ASAN_OPTIONS=detect_leaks=0:abort_on_error=1 UBSAN_OPTIONS=print_stacktrace=1:halt_on_error=1 \
+  LD_PRELOAD="$$($(CC) -print-file-name=libasan.so) $$($(CC) -print-file-name=libubsan.so)"
+SANFLAGS = -O1 -g -fno-omit-frame-pointer -fsanitize=address,undefined -fno-sanitize-recover=all
 
-valgrind: build/sx_driver
-	valgrind --error-exitcode=1 --leak-check=full ./build/sx_driver
-	PYTHONMALLOC=malloc valgrind --error-exitcode=1 --suppressions=tools/python.supp --errors-for-leak-kinds=definite --leak-check=no \
-	  $(PYTHON) -m pytest -q -x -m "not slow" -p no:cacheprovider
+check-tree:
+	rm -rf $(CHECK_TREE) && mkdir -p $(CHECK_TREE)
+	tar --exclude=./build --exclude=./runs --exclude='*.so' --exclude=__pycache__ -cf - . | tar -xf - -C $(CHECK_TREE)
+
+sanitize: check-tree
+	$(MAKE) -C $(CHECK_TREE) binding build/sx_driver CFLAGS="$(SANFLAGS)" SATEXP_LDFLAGS="-fsanitize=address,undefined"
+	$(CHECK_TREE)/build/sx_driver
+	cd $(CHECK_TREE) && $(ASAN_ENV) SATEXP_TEST_SHORT=1 PYTHONPATH=src $(PYTHON) -m pytest -q -x -p no:cacheprovider
+
+valgrind: check-tree
+	$(MAKE) -C $(CHECK_TREE) binding build/sx_driver CFLAGS="-O2 -g"
+	valgrind -q --error-exitcode=1 --leak-check=full --errors-for-leak-kinds=all $(CHECK_TREE)/build/sx_driver
+	cd $(CHECK_TREE) && SATEXP_TEST_SHORT=1 PYTHONPATH=src PYTHONMALLOC=malloc valgrind -q --error-exitcode=1 \
+	  --suppressions=tools/python.supp --leak-check=no \
+	  "$$($(PYTHON) -c 'import sys; print(sys.executable)')" -m pytest -q -x -p no:cacheprovider
 
 clean:
 	rm -rf build src/satexp/_sx*.so src/satexp/_sx*.c src/satexp/_sx*.o

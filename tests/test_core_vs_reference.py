@@ -9,36 +9,30 @@ from conftest import assert_signals_close, horizon, require_core
 
 from satexp import params
 from satexp.engine import simulate
+from satexp.runner import find_experiments, load_experiment
 from satexp.weights import weights_for
 
 
-def case(base: str, name: str) -> params.Params:
-    """The cases of the experiments: PD only, with NN(s), and open loop."""
-    p = params.base(base)
+def _spec_cases() -> list[tuple[str, str]]:
+    return [(exp, c) for exp in sorted(find_experiments()) for c in load_experiment(exp).cases]
+
+
+def case(exp: str, name: str) -> params.Params:
+    """A case of an experiment spec (experiments/*.toml), resolved."""
+    p = load_experiment(exp).resolve(cases=[name])[name]
     p.t_final = horizon(p.t_final)
-    if name == "nn":
-        p.nn.on = True
-        if p.plant == "flexible":
-            p.nnf.on = True
-            p.robust_F = True
-    elif name == "open_loop":
-        p.open_loop = True
-        p.fast_on = False
-        p.reference.kind = "bangbang"
-        p.reference.theta_f, p.reference.T = 1.0, 3.0
     return p
 
 
-CASES = [(b, c) for b in ("pendulum", "twolink", "flexible", "flexible_appendix") for c in ("pd", "nn")]
-CASES += [("flexible", "open_loop")]
+CASES = _spec_cases()
 SEEDS: list[int | str] = [0, 1, 2, 3, 4, "appendix"]
 
 
 @pytest.mark.parametrize("seed", SEEDS, ids=[str(s) for s in SEEDS])
-@pytest.mark.parametrize(("base", "name"), CASES, ids=[f"{b}-{c}" for b, c in CASES])
-def test_c_matches_reference(base: str, name: str, seed: int | str) -> None:
+@pytest.mark.parametrize(("exp", "name"), CASES, ids=[f"{e}-{c}" for e, c in CASES])
+def test_c_matches_reference(exp: str, name: str, seed: int | str) -> None:
     require_core()
-    p = case(base, name)
+    p = case(exp, name)
     w = weights_for(p, seed)
     c = simulate(p, w, "c")
     py = simulate(p, w, "python")
@@ -52,8 +46,8 @@ def test_c_matches_reference(base: str, name: str, seed: int | str) -> None:
 def test_nn_actually_learns() -> None:
     """The comparison is not vacuous: with the NN on, W moves and the NN output is non-zero."""
     require_core()
-    for base in ("pendulum", "twolink", "flexible"):
-        p = case(base, "nn")
+    for exp in ("pendulum", "twolink", "flexible_sine"):
+        p = case(exp, "nn")
         r = simulate(p, weights_for(p, 0), "c")
         assert r.signals["nn_wnorm"][-1] > 1e-3, base
         assert np.abs(r.signals["nn_out"]).max() > 1e-4, base
@@ -64,7 +58,7 @@ def test_nn_actually_learns() -> None:
 def test_divergence_keeps_partial_signals_on_both_engines() -> None:
     require_core()
     p = case("pendulum", "pd")
-    p.t_final = 2.0
+    p.t_final = min(p.t_final, 2.0)
     p.bound = 0.05  # the sine reference takes x1 past 0.05 rad early
     w = weights_for(p, 0)
     c, py = simulate(p, w, "c"), simulate(p, w, "python")
@@ -72,3 +66,13 @@ def test_divergence_keeps_partial_signals_on_both_engines() -> None:
     assert 1 < c.n < p.n_samples
     assert np.all(np.abs(c.signals["x"][:, 0]) <= 0.05)
     assert_signals_close(c, py, tol=0.0)
+
+
+def test_every_plant_and_case_kind_is_covered() -> None:
+    """The parametrisation above really spans every plant, with and without NN, and open loop."""
+    ps = [case(e, c) for e, c in CASES]
+    assert {p.plant for p in ps} == {"pendulum", "twolink", "flexible"}
+    for plant in ("pendulum", "twolink", "flexible"):
+        assert {p.nn.on for p in ps if p.plant == plant} == {False, True}
+    assert any(p.open_loop for p in ps)
+    assert any(p.nnf.on for p in ps)

@@ -185,3 +185,27 @@ def test_appendix_initialiser_ranges() -> None:
     g = MsvcRand(10000)
     first = g.rand() / 32767.0 * 2.0 - 1.0
     assert w.V[0, 0] == first
+
+
+def test_closed_form_weight_step_equals_staged_rk4() -> None:
+    """sx_nn_rk4 (closed form) against four explicit RK4 stages (sx_rk4_step) of
+    W' = sigma a^T - c W with sigma, a, c held: the same RK4 step."""
+    require_core()
+    rng = np.random.default_rng(3)
+    L, m, h = 7, 2, 1e-3
+    W0 = rng.normal(size=(L + 1) * m)
+    sigma = np.concatenate(([1.0], rng.uniform(0, 1, L)))
+    a = rng.normal(size=m)
+    for c in (0.0, 0.3, 50.0):
+        W = ffi.new("double[]", list(W0))
+        lib.sx_nn_rk4(W, L, m, ffi.new("double[]", list(sigma)), ffi.new("double[]", list(a)), c, h)
+
+        def f(_t: float, w: np.ndarray) -> np.ndarray:
+            return (np.outer(sigma, a) - c * w.reshape(L + 1, m)).ravel()
+
+        k1 = f(0, W0)
+        k2 = f(0, W0 + h / 2 * k1)
+        k3 = f(0, W0 + h / 2 * k2)
+        k4 = f(0, W0 + h * k3)
+        staged = W0 + h / 6 * (k1 + 2 * k2 + 2 * k3 + k4)
+        np.testing.assert_allclose(np.array(list(W)), staged, rtol=1e-14, atol=1e-15)

@@ -128,7 +128,7 @@ def test_flexible_specs_follow_the_text() -> None:
     nn = a["nn"]
     assert (nn.Kv, nn.lam, nn.nn.k, nn.nn.S, nn.fM, nn.robust) == ([15.0], [2.0, 1.0], 0.08, 20.0, 1.5, True)
     assert (nn.nnf.k, nn.nnf.S, nn.epsM) == (1e-4, 0.001, 1.0)
-    assert nn.reference.kind == "bangbang" and (nn.reference.theta_f, nn.reference.T) == (1.0, 3.0)
+    assert nn.reference.kind == "bangbang" and (nn.reference.theta_f, nn.reference.T) == (1.0, 2.0)
     assert any("ASSUMPTION" in x for x in spec.meta.assumptions)
 
 

@@ -506,20 +506,23 @@ def simulate_reference(p: Params, w: Weights, ref: np.ndarray) -> SimResult:
     status, message = "ok", ""
     ref_rows = ref.tolist()
 
-    for k in range(n):
-        out = output(p, fl, lay, s, ref_rows[k], k, uF_prev, held)
-        rows.append(out)
-        u_all = list(out["u"]) + [out.get("u_F", 0.0)]  # type: ignore[arg-type,list-item]
-        if not all(math.isfinite(float(v)) for v in u_all):
-            status, message = "diverged", divergence_message(p, k + 1, np.array(s))
-            break
-        if k + 1 == n:
-            break
-        s = advance(p, lay, AS, held, k * p.dt, s)
-        uF_prev = held.uF
-        if diverged(p, lay, s):
-            status, message = "diverged", divergence_message(p, k + 1, np.array(s))
-            break
+    try:
+        for k in range(n):
+            out = output(p, fl, lay, s, ref_rows[k], k, uF_prev, held)
+            rows.append(out)
+            u_all = list(out["u"]) + [out.get("u_F", 0.0)]  # type: ignore[arg-type,list-item]
+            if not all(math.isfinite(float(v)) for v in u_all):
+                status, message = "diverged", divergence_message(p, k + 1, np.array(s))
+                break
+            if k + 1 == n:
+                break
+            s = advance(p, lay, AS, held, k * p.dt, s)
+            uF_prev = held.uF
+            if diverged(p, lay, s):
+                status, message = "diverged", divergence_message(p, k + 1, np.array(s))
+                break
+    except KeyboardInterrupt:  # keep what was computed (the C engine's run is a single call)
+        status, message = "interrupted", f"interrupted at t = {len(rows) * p.dt:.3f} s"
     m = len(rows)
     signals: dict[str, np.ndarray] = {}
     for info in catalogue(p):

@@ -338,6 +338,10 @@ def compute(req: RunRequest, on_case: Callable[[str, str], None] | None = None) 
             status = "interrupted"
             msgs.append(f"interrupted during case {name!r} ({len(out)} of {len(req.cases)} cases done)")
             break
+        if res.status == "interrupted":  # python engine: partial signals of this case kept
+            status = "interrupted"
+            msgs.append(f"interrupted during case {name!r}: {res.message}")
+            break
         if res.status != "ok":
             status = "diverged"
             msgs.append(f"case {name!r}: {res.message or res.status}")

@@ -132,7 +132,7 @@ class SimResult:
     signals : dict of str to ndarray
         Every signal of :func:`catalogue`, shape (n,) for width 1 else (n, width).
     status : str
-        ``"ok"`` or ``"diverged"``.
+        ``"ok"``, ``"diverged"``, or ``"interrupted"`` (python engine, Ctrl-C).
     message : str
         Empty, or what went wrong and when.
     engine : str
