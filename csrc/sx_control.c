@@ -8,8 +8,9 @@
  *                      Appendix A): (3.3)-(3.5), (3.9), (3.11), (3.13),
  *                      (3.17), (3.18)
  *   sx_ctrl_lagrange   Ch. 4: (4.2), (4.3), (4.5), (4.7), (4.10), (4.11),
- *                      (4.14), (4.15)  [= (6.12), (6.13), (6.16), (6.19),
- *                      (6.20), (6.22), (6.23) of Ch. 6]
+ *                      (4.14), (4.15); and the text's form of the Ch. 6
+ *                      slow loop: (6.12), (6.13), (6.15), (6.16), (6.19),
+ *                      (6.20), (6.22), (6.23)
  *   sx_ctrl_fast       Ch. 6 fast loop: (6.30), (6.34), (6.35), (6.10)
  */
 #include <math.h>
@@ -77,60 +78,64 @@ void sx_ctrl_lagrange(sx_sim *sim, const double *ref)
     sx_sample *s = &sim->cur;
     const double *x = sim->state;
     const double *W = sim->state + SX_OFF_W(sim);
-    const int L = p->nn.n_hidden;
-    double xnn[8], M[4], Vm[4], a[2], b[2], Ma[2], Vb[2], fhat[2], nr;
+    const int L = p->nn.n_hidden, nj = sim->z.nj;
+    double xnn[4 * SX_MAX_J], M[4], Vm[4], a[SX_MAX_J], b[SX_MAX_J], Ma[SX_MAX_J], Vb[SX_MAX_J];
+    double fhat[SX_MAX_J], nr;
+    /* flexible link, slow subsystem (6.11): M_r = 1/g, D_r = d/g (Appendix A) */
+    const double Mr = 1.0 / p->flex_g, Dr = p->flex_d / p->flex_g;
     int j;
 
-    for (j = 0; j < 2; j++) {
-        s->xd[j] = ref[j];                         /* q_d */
-        s->xd[2 + j] = ref[2 + j];                 /* q_d' */
-        s->e[j] = ref[j] - x[j];                   /* e = q_d - q (4.2) */
-        s->e[2 + j] = ref[2 + j] - x[2 + j];       /* e' */
-        s->r[j] = s->e[2 + j] + p->lam[j] * s->e[j]; /* r = e' + Lambda e (4.3) */
+    for (j = 0; j < nj; j++) {
+        s->xd[j] = ref[j];                             /* q_d */
+        s->xd[nj + j] = ref[nj + j];                   /* q_d' */
+        s->e[j] = ref[j] - x[j];                       /* e = q_d - q (4.2)/(6.12) */
+        s->e[nj + j] = ref[nj + j] - x[nj + j];        /* e' */
+        s->r[j] = s->e[nj + j] + p->lam[j] * s->e[j];  /* r = e' + Lambda e (4.3)/(6.13) */
+        a[j] = ref[2 * nj + j] + p->lam[j] * s->e[nj + j];
+        b[j] = ref[nj + j] + p->lam[j] * s->e[j];
     }
-    if (p->fhat) {                                 /* (4.5) with the model, G = 0 */
+    if (p->fhat && p->plant == SX_PLANT_TWOLINK) {    /* (4.5) with the model, G = 0 */
         sx_twolink_M(p, x, M);
         sx_twolink_Vm(p, x, x + 2, Vm);
-        for (j = 0; j < 2; j++) {
-            a[j] = ref[4 + j] + p->lam[j] * s->e[2 + j];
-            b[j] = ref[2 + j] + p->lam[j] * s->e[j];
-        }
         sx_mat_vec(M, 2, 2, a, Ma);
         sx_mat_vec(Vm, 2, 2, b, Vb);
         fhat[0] = Ma[0] + Vb[0];
         fhat[1] = Ma[1] + Vb[1];
+    } else if (p->fhat) {                             /* (6.15) with the slow model, F = G = 0 */
+        fhat[0] = Mr * a[0] + Dr * b[0];
     } else {
-        fhat[0] = fhat[1] = 0.0;                   /* Sec. 4.4: fhat = 0 */
+        fhat[0] = fhat[1] = 0.0;                       /* Sec. 4.4: fhat = 0 */
     }
-    nr = sx_vec_norm(s->r, 2);
-    for (j = 0; j < 2; j++) {
-        /* (4.14): v = -(f_M + tau_M) r / ||r|| */
+    nr = sx_vec_norm(s->r, nj);
+    for (j = 0; j < nj; j++) {
+        /* (4.14): v = -(f_M + tau_M) r / ||r||  (for one joint: -f_M sign(r), (6.22)) */
         s->v[j] = (p->robust && nr > 0.0) ? -(p->fM + p->tauM) * s->r[j] / nr : 0.0;
-        s->w[j] = fhat[j] - s->v[j] + p->Kv[j] * s->r[j]; /* (4.7) */
-        xnn[j] = s->xd[j];                         /* x_NN = [q_d, q_d', e, e'] (Sec. 4.2) */
-        xnn[2 + j] = s->xd[2 + j];
-        xnn[4 + j] = s->e[j];
-        xnn[6 + j] = s->e[2 + j];
+        s->w[j] = fhat[j] - s->v[j] + p->Kv[j] * s->r[j]; /* (4.7)/(6.16) */
     }
-    s->nn_out[0] = s->nn_out[1] = 0.0;
+    for (j = 0; j < 2 * nj; j++) {                     /* x_NN = [q_d, q_d', e, e'] (Sec. 4.2, (6.20)) */
+        xnn[j] = s->xd[j];
+        xnn[2 * nj + j] = s->e[j];
+    }
+    for (j = 0; j < nj; j++) s->nn_out[j] = 0.0;
     if (p->nn.on) {
-        sx_nn_sigma(sim->V, sim->v0, 8, L, xnn, sim->sigma);
-        sx_nn_output(W, L, 2, sim->sigma, s->nn_out);                 /* (4.11) */
+        sx_nn_sigma(sim->V, sim->v0, 4 * nj, L, xnn, sim->sigma);
+        sx_nn_output(W, L, nj, sim->sigma, s->nn_out);  /* (4.11)/(6.20) */
     }
-    for (j = 0; j < 2; j++) s->u[j] = s->w[j] - s->nn_out[j]; /* (4.10) */
-    if (p->open_loop) {                            /* inverse dynamics along q_d */
+    for (j = 0; j < nj; j++) s->u[j] = s->w[j] - s->nn_out[j]; /* (4.10)/(6.19) */
+    if (p->open_loop && p->plant == SX_PLANT_TWOLINK) {  /* inverse dynamics along q_d */
         sx_twolink_M(p, s->xd, M);
         sx_twolink_Vm(p, s->xd, s->xd + 2, Vm);
         sx_mat_vec(M, 2, 2, ref + 4, Ma);
         sx_mat_vec(Vm, 2, 2, ref + 2, Vb);
         s->u[0] = Ma[0] + Vb[0];
         s->u[1] = Ma[1] + Vb[1];
+    } else if (p->open_loop) {
+        s->u[0] = Mr * ref[2] + Dr * ref[1];
     }
-    actuate(sim, 0);
-    actuate(sim, 1);
+    for (j = 0; j < nj; j++) actuate(sim, j);
 
-    /* (4.15): W' = -S sigma r^T - k S ||r|| W */
-    for (j = 0; j < 2; j++) sim->h_a[j] = p->nn.on ? -p->nn.S * s->r[j] : 0.0;
+    /* (4.15)/(6.23): W' = -S sigma r^T - k S ||r|| W */
+    for (j = 0; j < nj; j++) sim->h_a[j] = p->nn.on ? -p->nn.S * s->r[j] : 0.0;
     sim->h_c = (p->nn.on && p->nn.emod) ? p->nn.k * p->nn.S * nr : 0.0;
 }
 

@@ -26,8 +26,10 @@ int sx_params_check(const sx_params *p)
     int i;
     if (!p) return SX_E_NULL;
     if (p->plant < SX_PLANT_PENDULUM || p->plant > SX_PLANT_FLEXIBLE) return SX_E_PLANT;
-    if (p->plant == SX_PLANT_TWOLINK ? p->law != SX_LAW_LAGRANGE : p->law != SX_LAW_BRUNOVSKY)
-        return SX_E_LAW;
+    /* pendulum: (3.9) only; two-link: (4.7) only; flexible: either (Appendix A uses (3.9)) */
+    if (p->plant == SX_PLANT_TWOLINK && p->law != SX_LAW_LAGRANGE) return SX_E_LAW;
+    if (p->plant == SX_PLANT_PENDULUM && p->law != SX_LAW_BRUNOVSKY) return SX_E_LAW;
+    if (p->law != SX_LAW_LAGRANGE && p->law != SX_LAW_BRUNOVSKY) return SX_E_LAW;
     if (!(p->dt > 0.0) || !isfinite(p->dt)) return SX_E_PARAM;
     if (!(p->act.tau_min < p->act.tau_max) || !(p->act.slope > 0.0)) return SX_E_PARAM;
     if (!isfinite(p->act.tau_min) || !isfinite(p->act.tau_max) || !isfinite(p->act.slope)) return SX_E_PARAM;

@@ -76,3 +76,18 @@ def test_every_plant_and_case_kind_is_covered() -> None:
         assert {p.nn.on for p in ps if p.plant == plant} == {False, True}
     assert any(p.open_loop for p in ps)
     assert any(p.nnf.on for p in ps)
+
+
+@pytest.mark.parametrize("nn", [False, True])
+@pytest.mark.parametrize("open_loop", [False, True])
+def test_flexible_slow_loop_in_the_texts_form(nn: bool, open_loop: bool) -> None:
+    """The text's form of the Ch. 6 slow loop, (6.12)-(6.23) (law = "lagrange"), on both engines."""
+    require_core()
+    p = case("flexible_sine", "nn" if nn else "pd")
+    p.law, p.lam, p.open_loop = "lagrange", [1.0], open_loop
+    w = weights_for(p, 2)
+    c, py = simulate(p, w, "c"), simulate(p, w, "python")
+    assert c.status == "ok", c.message
+    assert_signals_close(c, py, tol=1e-9)
+    if nn and not open_loop:
+        assert c.signals["nn_wnorm"][-1] > 0

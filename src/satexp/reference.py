@@ -249,8 +249,8 @@ def w_3_9(p: Params, fhat: float, Yd: float, v: float, r: float, g: float) -> fl
 
 
 def filtered_error_lagrange(p: Params, e: Vec, ed: Vec) -> Vec:
-    """r = e' + Lambda e, eq. (4.3)."""
-    return [ed[j] + p.lam[j] * e[j] for j in range(2)]
+    """r = e' + Lambda e, eq. (4.3) / (6.13)."""
+    return [ed[j] + p.lam[j] * e[j] for j in range(len(e))]
 
 
 def fhat_4_5(p: Params, x: Vec, ref: Vec, e: Vec, ed: Vec) -> Vec:
@@ -262,16 +262,27 @@ def fhat_4_5(p: Params, x: Vec, ref: Vec, e: Vec, ed: Vec) -> Vec:
     return [Ma[0] + Vb[0], Ma[1] + Vb[1]]
 
 
+def slow_model(p: Params) -> tuple[float, float]:
+    """M_r = 1/g and D_r = d/g of the flexible link's slow subsystem (6.11), Appendix A numbers."""
+    return 1.0 / p.flex_g, p.flex_d / p.flex_g
+
+
+def fhat_6_15(p: Params, ref: Vec, e: Vec, ed: Vec) -> float:
+    """f(x) = M_r (q_d'' + Lambda e') + D_r (q_d' + Lambda e), eq. (6.15) with F = G = 0."""
+    Mr, Dr = slow_model(p)
+    return Mr * (ref[2] + p.lam[0] * ed[0]) + Dr * (ref[1] + p.lam[0] * e[0])
+
+
 def robust_4_14(p: Params, r: Vec, nr: float) -> Vec:
-    """v = -(f_M + tau_M) r / ||r||, eq. (4.14)."""
+    """v = -(f_M + tau_M) r / ||r||, eq. (4.14) (for one joint, -f_M sign(r), (6.22))."""
     if p.robust and nr > 0.0:
-        return [-(p.fM + p.tauM) * r[j] / nr for j in range(2)]
-    return [0.0, 0.0]
+        return [-(p.fM + p.tauM) * r[j] / nr for j in range(len(r))]
+    return [0.0] * len(r)
 
 
 def w_4_7(p: Params, fhat: Vec, v: Vec, r: Vec) -> Vec:
     """Outer tracking law w = fhat - v + Kv r, eq. (4.7) (= (6.16))."""
-    return [fhat[j] - v[j] + p.Kv[j] * r[j] for j in range(2)]
+    return [fhat[j] - v[j] + p.Kv[j] * r[j] for j in range(len(r))]
 
 
 def w_F_6_30(p: Params, zeta: Vec) -> float:
@@ -373,26 +384,38 @@ def output(p: Params, fl: FirstLayers, lay: Layout, s: Vec, ref: Vec, k: int, uF
         held.c = p.nn.k * p.nn.S * abs(r) if (p.nn.on and p.nn.emod) else 0.0
         out.update(xd=xd, e=e, r=[r], w=[wv], v=[v], u=[u], tau=[tau], delta=[tau - u], nn_out=[nn])
     else:
-        xd = [ref[0], ref[1], ref[2], ref[3]]
-        e = [ref[0] - x[0], ref[1] - x[1]]  # e = q_d - q (4.2)
-        ed = [ref[2] - x[2], ref[3] - x[3]]
-        r = filtered_error_lagrange(p, e, ed)  # (4.3)
-        fhat = fhat_4_5(p, x, ref, e, ed) if p.fhat else [0.0, 0.0]  # (4.5); Sec. 4.4: fhat = 0
+        nj = lay.nj
+        xd = list(ref[0 : 2 * nj])  # [q_d, q_d']
+        e = [ref[j] - x[j] for j in range(nj)]  # e = q_d - q (4.2)/(6.12)
+        ed = [ref[nj + j] - x[nj + j] for j in range(nj)]
+        r = filtered_error_lagrange(p, e, ed)  # (4.3)/(6.13)
+        if not p.fhat:
+            fhat = [0.0] * nj  # Sec. 4.4: fhat = 0
+        elif p.plant == "twolink":
+            fhat = fhat_4_5(p, x, ref, e, ed)  # (4.5)
+        else:
+            fhat = [fhat_6_15(p, ref, e, ed)]  # (6.15)
         nr = norm(r)
-        v = robust_4_14(p, r, nr)  # (4.14)
-        wv = w_4_7(p, fhat, v, r)  # (4.7)
-        held.sigma = sigma(fl.V, fl.v0, 8, L, xd + e + ed)  # x_NN = [q_d, q_d', e, e'] (Sec. 4.2)
-        nn = nn_output(W, L, 2, held.sigma) if p.nn.on else [0.0, 0.0]  # (4.11)
-        u = [wv[0] - nn[0], wv[1] - nn[1]]  # (4.10)
-        if p.open_loop:  # inverse dynamics along q_d
+        v = robust_4_14(p, r, nr)  # (4.14) / (6.22)
+        wv = w_4_7(p, fhat, v, r)  # (4.7) / (6.16)
+        if p.nn.on:
+            held.sigma = sigma(fl.V, fl.v0, 4 * nj, L, xd + e + ed)  # x_NN = [q_d, q_d', e, e']
+            nn = nn_output(W, L, nj, held.sigma)  # (4.11) / (6.20)
+        else:
+            nn = [0.0] * nj
+        u = [wv[j] - nn[j] for j in range(nj)]  # (4.10) / (6.19)
+        if p.open_loop and p.plant == "twolink":  # inverse dynamics along q_d
             Ma = mat_vec(twolink_M(p, xd[0:2]), 2, 2, ref[4:6])
             Vb = mat_vec(twolink_Vm(p, xd[0:2], xd[2:4]), 2, 2, ref[2:4])
             u = [Ma[0] + Vb[0], Ma[1] + Vb[1]]
-        tau = [sat(u[0], p.actuator), sat(u[1], p.actuator)]  # (1.1)
+        elif p.open_loop:
+            Mr, Dr = slow_model(p)
+            u = [Mr * ref[2] + Dr * ref[1]]
+        tau = [sat(u[j], p.actuator) for j in range(nj)]  # (1.1)
         held.tau = tau
-        held.a = [-p.nn.S * r[j] if p.nn.on else 0.0 for j in range(2)]  # (4.15)
+        held.a = [-p.nn.S * r[j] if p.nn.on else 0.0 for j in range(nj)]  # (4.15) / (6.23)
         held.c = p.nn.k * p.nn.S * nr if (p.nn.on and p.nn.emod) else 0.0
-        out.update(xd=xd, e=e + ed, r=r, w=wv, v=v, u=u, tau=tau, delta=[tau[0] - u[0], tau[1] - u[1]],
+        out.update(xd=xd, e=e + ed, r=r, w=wv, v=v, u=u, tau=tau, delta=[tau[j] - u[j] for j in range(nj)],
                    nn_out=nn)
     out["nn_wnorm"] = norm(W)  # ||W||_F (2.2)
     out["nn_W"] = list(W)

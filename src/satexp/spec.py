@@ -42,9 +42,10 @@ from .signals import catalogue
 REFERENCE_KINDS = ("sine", "bangbang")
 FAST_ERRS = ("zeta", "zeta_tilde")
 # Tracking laws available per plant: Brunovsky (3.3)-(3.9) is SISO, the
-# Lagrange filtered-error law (4.2)-(4.7) is the robot-arm form.
+# Lagrange filtered-error law (4.2)-(4.7) is the robot-arm form, and the
+# text's form (6.16) of the flexible link's slow loop (Appendix A uses (3.9)).
 # (the C core's sx_params_check accepts exactly these).
-LAWS_FOR_PLANT = {"pendulum": ("brunovsky",), "twolink": ("lagrange",), "flexible": ("brunovsky",)}
+LAWS_FOR_PLANT = {"pendulum": ("brunovsky",), "twolink": ("lagrange",), "flexible": ("brunovsky", "lagrange")}
 MAX_SAMPLES = 50_000_000  # guard against t_final/dt typos (400 MB per column)
 
 
