@@ -351,82 +351,92 @@ class FirstLayers:
     vF0: Vec
 
 
+Signals = dict[str, "Vec | float"]
+
+
 def output(p: Params, fl: FirstLayers, lay: Layout, s: Vec, ref: Vec, k: int, uF_prev: float,
-           held: Held) -> dict[str, Vec | float]:
+           held: Held) -> Signals:
     """mdlOutputs: every control of one sample from the state ``s`` and reference row ``ref``.
 
     Fills ``held`` (the zero-order-hold inputs of the next RK4 step) and
     returns the sample's signals.
     """
-    x = s[lay.x]
     W = s[lay.W]
-    L, nj = lay.L, lay.nj
-    out: dict[str, Vec | float] = {"t": k * p.dt, "x": list(x)}
+    out: Signals = {"t": k * p.dt, "x": list(s[lay.x])}
     if p.law == "brunovsky":
-        g = p.pend_g if p.plant == "pendulum" else p.flex_g
-        f = pendulum_f if p.plant == "pendulum" else flex_slow_f
-        k1 = p.lam[0]
-        xd = [ref[0], ref[1]]  # x_d = [y_d, y_d'] (3.2)
-        e = [x[0] - xd[0], x[1] - xd[1]]  # (3.3)
-        r = filtered_error_brunovsky(k1, e)  # (3.4)
-        fhat = f(p, x) if p.fhat else 0.0  # (3.10)
-        Yd = Yd_brunovsky(k1, e, ref[2])  # (3.5)
-        v = robust_3_17(p, r)  # (3.17)
-        wv = w_3_9(p, fhat, Yd, v, r, g)  # (3.9)
-        held.sigma = sigma(fl.V, fl.v0, 4, L, xd + e)  # x_NN = [x_d, e] (Sec. 3.3)
-        nn = nn_output(W, L, 1, held.sigma)[0] if p.nn.on else 0.0  # (3.13)
-        u = wv - nn  # (3.11)
-        if p.open_loop:  # feedforward along the reference
-            u = (ref[2] - f(p, xd)) / g
-        tau = sat(u, p.actuator)  # (1.1)
-        held.tau = [tau]
-        held.a = [p.nn.S * g * r if p.nn.on else 0.0]  # (3.18)
-        held.c = p.nn.k * p.nn.S * abs(r) if (p.nn.on and p.nn.emod) else 0.0
-        out.update(xd=xd, e=e, r=[r], w=[wv], v=[v], u=[u], tau=[tau], delta=[tau - u], nn_out=[nn])
+        output_brunovsky(p, fl, lay, s, ref, held, out)
     else:
-        nj = lay.nj
-        xd = list(ref[0 : 2 * nj])  # [q_d, q_d']
-        e = [ref[j] - x[j] for j in range(nj)]  # e = q_d - q (4.2)/(6.12)
-        ed = [ref[nj + j] - x[nj + j] for j in range(nj)]
-        r = filtered_error_lagrange(p, e, ed)  # (4.3)/(6.13)
-        if not p.fhat:
-            fhat = [0.0] * nj  # Sec. 4.4: fhat = 0
-        elif p.plant == "twolink":
-            fhat = fhat_4_5(p, x, ref, e, ed)  # (4.5)
-        else:
-            fhat = [fhat_6_15(p, ref, e, ed)]  # (6.15)
-        nr = norm(r)
-        v = robust_4_14(p, r, nr)  # (4.14) / (6.22)
-        wv = w_4_7(p, fhat, v, r)  # (4.7) / (6.16)
-        if p.nn.on:
-            held.sigma = sigma(fl.V, fl.v0, 4 * nj, L, xd + e + ed)  # x_NN = [q_d, q_d', e, e']
-            nn = nn_output(W, L, nj, held.sigma)  # (4.11) / (6.20)
-        else:
-            nn = [0.0] * nj
-        u = [wv[j] - nn[j] for j in range(nj)]  # (4.10) / (6.19)
-        if p.open_loop and p.plant == "twolink":  # inverse dynamics along q_d
-            Ma = mat_vec(twolink_M(p, xd[0:2]), 2, 2, ref[4:6])
-            Vb = mat_vec(twolink_Vm(p, xd[0:2], xd[2:4]), 2, 2, ref[2:4])
-            u = [Ma[0] + Vb[0], Ma[1] + Vb[1]]
-        elif p.open_loop:
-            Mr, Dr = slow_model(p)
-            u = [Mr * ref[2] + Dr * ref[1]]
-        tau = [sat(u[j], p.actuator) for j in range(nj)]  # (1.1)
-        held.tau = tau
-        held.a = [-p.nn.S * r[j] if p.nn.on else 0.0 for j in range(nj)]  # (4.15) / (6.23)
-        held.c = p.nn.k * p.nn.S * nr if (p.nn.on and p.nn.emod) else 0.0
-        out.update(xd=xd, e=e + ed, r=r, w=wv, v=v, u=u, tau=tau, delta=[tau[j] - u[j] for j in range(nj)],
-                   nn_out=nn)
+        output_lagrange(p, fl, lay, s, ref, held, out)
     out["nn_wnorm"] = norm(W)  # ||W||_F (2.2)
     out["nn_W"] = list(W)
-
     if p.plant == "flexible":
         fast_output(p, fl, lay, s, uF_prev, held, out)
     return out
 
 
+def output_brunovsky(p: Params, fl: FirstLayers, lay: Layout, s: Vec, ref: Vec, held: Held, out: Signals) -> None:
+    """Ch. 3 loop (and Appendix A's slow loop of Ch. 6): (3.2)-(3.5), (3.9), (3.11), (3.13), (3.17), (3.18)."""
+    x, W, L = s[lay.x], s[lay.W], lay.L
+    g = p.pend_g if p.plant == "pendulum" else p.flex_g
+    f = pendulum_f if p.plant == "pendulum" else flex_slow_f
+    k1 = p.lam[0]
+    xd = [ref[0], ref[1]]  # x_d = [y_d, y_d'] (3.2)
+    e = [x[0] - xd[0], x[1] - xd[1]]  # (3.3)
+    r = filtered_error_brunovsky(k1, e)  # (3.4)
+    fhat = f(p, x) if p.fhat else 0.0  # (3.10)
+    Yd = Yd_brunovsky(k1, e, ref[2])  # (3.5)
+    v = robust_3_17(p, r)  # (3.17)
+    wv = w_3_9(p, fhat, Yd, v, r, g)  # (3.9)
+    held.sigma = sigma(fl.V, fl.v0, 4, L, xd + e)  # x_NN = [x_d, e] (Sec. 3.3)
+    nn = nn_output(W, L, 1, held.sigma)[0] if p.nn.on else 0.0  # (3.13)
+    u = wv - nn  # (3.11)
+    if p.open_loop:  # feedforward along the reference
+        u = (ref[2] - f(p, xd)) / g
+    tau = sat(u, p.actuator)  # (1.1)
+    held.tau = [tau]
+    held.a = [p.nn.S * g * r if p.nn.on else 0.0]  # (3.18)
+    held.c = p.nn.k * p.nn.S * abs(r) if (p.nn.on and p.nn.emod) else 0.0
+    out.update(xd=xd, e=e, r=[r], w=[wv], v=[v], u=[u], tau=[tau], delta=[tau - u], nn_out=[nn])
+
+
+def output_lagrange(p: Params, fl: FirstLayers, lay: Layout, s: Vec, ref: Vec, held: Held, out: Signals) -> None:
+    """Ch. 4 loop (4.2)-(4.15), and the text's form (6.12)-(6.23) of the Ch. 6 slow loop."""
+    x, W, L, nj = s[lay.x], s[lay.W], lay.L, lay.nj
+    xd = list(ref[0 : 2 * nj])  # [q_d, q_d']
+    e = [ref[j] - x[j] for j in range(nj)]  # e = q_d - q (4.2)/(6.12)
+    ed = [ref[nj + j] - x[nj + j] for j in range(nj)]
+    r = filtered_error_lagrange(p, e, ed)  # (4.3)/(6.13)
+    if not p.fhat:
+        fhat = [0.0] * nj  # Sec. 4.4: fhat = 0
+    elif p.plant == "twolink":
+        fhat = fhat_4_5(p, x, ref, e, ed)  # (4.5)
+    else:
+        fhat = [fhat_6_15(p, ref, e, ed)]  # (6.15)
+    nr = norm(r)
+    v = robust_4_14(p, r, nr)  # (4.14) / (6.22)
+    wv = w_4_7(p, fhat, v, r)  # (4.7) / (6.16)
+    if p.nn.on:
+        held.sigma = sigma(fl.V, fl.v0, 4 * nj, L, xd + e + ed)  # x_NN = [q_d, q_d', e, e']
+        nn = nn_output(W, L, nj, held.sigma)  # (4.11) / (6.20)
+    else:
+        nn = [0.0] * nj
+    u = [wv[j] - nn[j] for j in range(nj)]  # (4.10) / (6.19)
+    if p.open_loop and p.plant == "twolink":  # inverse dynamics along q_d
+        Ma = mat_vec(twolink_M(p, xd[0:2]), 2, 2, ref[4:6])
+        Vb = mat_vec(twolink_Vm(p, xd[0:2], xd[2:4]), 2, 2, ref[2:4])
+        u = [Ma[0] + Vb[0], Ma[1] + Vb[1]]
+    elif p.open_loop:
+        Mr, Dr = slow_model(p)
+        u = [Mr * ref[2] + Dr * ref[1]]
+    tau = [sat(u[j], p.actuator) for j in range(nj)]  # (1.1)
+    held.tau = tau
+    held.a = [-p.nn.S * r[j] if p.nn.on else 0.0 for j in range(nj)]  # (4.15) / (6.23)
+    held.c = p.nn.k * p.nn.S * nr if (p.nn.on and p.nn.emod) else 0.0
+    out.update(xd=xd, e=e + ed, r=r, w=wv, v=v, u=u, tau=tau, delta=[tau[j] - u[j] for j in range(nj)], nn_out=nn)
+
+
 def fast_output(p: Params, fl: FirstLayers, lay: Layout, s: Vec, uF_prev: float, held: Held,
-                out: dict[str, Vec | float]) -> None:
+                out: Signals) -> None:
     """Fast loop of the flexible link: (6.9), (6.30), (6.34), (6.35), (6.10)."""
     zeta, zh, WF = s[lay.z], s[lay.zh], s[lay.WF]
     LF = lay.LF
@@ -525,7 +535,7 @@ def simulate_reference(p: Params, w: Weights, ref: np.ndarray) -> SimResult:
     held = Held()
     uF_prev = float(p.uF0)
     n = ref.shape[0]
-    rows: list[dict[str, Vec | float]] = []
+    rows: list[Signals] = []
     status, message = "ok", ""
     ref_rows = ref.tolist()
 
@@ -533,8 +543,10 @@ def simulate_reference(p: Params, w: Weights, ref: np.ndarray) -> SimResult:
         for k in range(n):
             out = output(p, fl, lay, s, ref_rows[k], k, uF_prev, held)
             rows.append(out)
-            u_all = list(out["u"]) + [out.get("u_F", 0.0)]  # type: ignore[arg-type,list-item]
-            if not all(math.isfinite(float(v)) for v in u_all):
+            u_all = out["u"]
+            uF = out.get("u_F", 0.0)
+            assert isinstance(u_all, list) and isinstance(uF, float)
+            if not all(math.isfinite(v) for v in u_all + [uF]):
                 status, message = "diverged", divergence_message(p, k + 1, np.array(s))
                 break
             if k + 1 == n:

@@ -81,8 +81,10 @@ class Weights:
 def _finish(p: Params, V: np.ndarray, v0: np.ndarray, VF: np.ndarray, vF0: np.ndarray, source: str) -> Weights:
     W0 = np.zeros((p.nn.n_hidden + 1, p.nj))
     WF0 = np.zeros((p.nnf.n_hidden + 1, 1)) if p.nnf_in else np.zeros((0, 1))
-    arrs = [np.ascontiguousarray(a, dtype=np.float64) for a in (V, v0, VF, vF0, W0, WF0)]
-    return Weights(*arrs, source=source)
+    def c(a: np.ndarray) -> np.ndarray:
+        return np.ascontiguousarray(a, dtype=np.float64)
+
+    return Weights(V=c(V), v0=c(v0), VF=c(VF), vF0=c(vF0), W0=c(W0), WF0=c(WF0), source=source)
 
 
 def draw(p: Params, seed: int) -> Weights:
