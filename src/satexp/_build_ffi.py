@@ -60,7 +60,9 @@ def build() -> Path:
     tmp.mkdir(parents=True, exist_ok=True)
     so = Path(ffi.compile(tmpdir=str(tmp), verbose=False))
     dest = Path(__file__).resolve().parent / so.name
-    shutil.copy2(so, dest)
+    tmp_dest = dest.with_name(dest.name + ".tmp")
+    shutil.copy2(so, tmp_dest)
+    os.replace(tmp_dest, dest)  # atomic: a process that has the old .so mapped keeps it intact
     return dest
 
 

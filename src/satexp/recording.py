@@ -1,0 +1,656 @@
+"""Write one run (all its cases) as one Rerun recording, and open it.
+
+Layout of the recording (rerun-sdk 0.41; details in :mod:`satexp.blueprint`):
+
+* application id ``satexp``, recording id = run id, recording name
+  ``"<experiment> · <run id>"``;
+* timeline ``sim_time`` (a duration timeline: simulated time, stored as
+  integer nanoseconds, ``round(t * 1e9)``);
+* every signal of :func:`satexp.signals.catalogue` of every case, sent
+  column-wise with ``rr.send_columns`` (never row by row) into the entity
+  ``/<case>`` as the field ``.<block>.<entity>`` of the struct component
+  ``Signals:<case>`` (float64, bit-exact; a vector signal is one field holding
+  all its components): field ``.tracking.e`` of ``/nn`` is the catalogue's
+  ``/nn/tracking/e``;
+* ``/<case>/actuator/limits``: the constant saturation limits tau_max, tau_min
+  (:class:`rerun.Scalars`, two samples, first and last time: a straight line);
+* ``/summary``: a markdown :class:`rerun.TextDocument` (the caller's text plus
+  generated tables of the run, the cases and the metrics);
+* recording properties (``RecordingStream.send_property``): group
+  ``satexp`` (run id, experiment, cases and every scalar property given, e.g.
+  seed and git commit; non-scalar ones as JSON), one group per dict-valued
+  property (e.g. ``metrics``, flattened to dotted keys) and ``case.<case>``:
+  ``params`` (the case's resolved :class:`~satexp.params.Params` as JSON),
+  ``status``, ``message``, ``engine``, ``samples`` and ``layout`` (signal ->
+  address, labels, unit, as JSON);
+* the default blueprint of :mod:`satexp.blueprint` (one view per figure).
+
+Nothing else in satexp imports this module (nor rerun) unless a run records.
+"""
+
+from __future__ import annotations
+
+import json
+import math
+import os
+import re
+import shutil
+import subprocess
+import sys
+from collections.abc import Mapping, Sequence
+from pathlib import Path
+from types import TracebackType
+from typing import Any, Self
+
+import numpy as np
+import pyarrow as pa  # type: ignore[import-untyped]
+import rerun as rr
+
+from . import blueprint as bp
+from .figures import Figure
+from .params import Params
+from .signals import SignalInfo, SimResult, catalogue
+
+APPLICATION_ID = "satexp"
+
+_CASE_RE = re.compile(r"^[A-Za-z0-9_][A-Za-z0-9_.\-]*$")
+
+
+class RecordingError(ValueError):
+    """The run cannot be recorded (bad input) or the viewer cannot be started."""
+
+
+# ---------------------------------------------------------------- helpers
+class _ArrowBatch:
+    """An arrow array presented as a Rerun component batch."""
+
+    def __init__(self, array: pa.Array) -> None:
+        self._array = array
+
+    def as_arrow_array(self) -> pa.Array:
+        return self._array
+
+
+def _field_array(values: np.ndarray, width: int) -> pa.Array:
+    """A signal as a struct field: float64, or fixed-size list of ``width`` float64.
+
+    Zero-copy for C-contiguous float64 input (the engines' layout).
+    """
+    v = np.ascontiguousarray(values, dtype=np.float64)
+    flat = pa.array(v.reshape(-1))
+    if width == 1:
+        return flat
+    return pa.FixedSizeListArray.from_arrays(flat, width)
+
+
+def case_column(case: str, infos: Sequence[SignalInfo], signals: Mapping[str, np.ndarray], n: int) -> rr.ComponentColumn:
+    """The ``Signals:<case>`` column of a case: one struct row per sample.
+
+    The struct has one field per block, each a struct with one field per
+    signal (see :mod:`satexp.blueprint`); the arrays are not copied.
+
+    Parameters
+    ----------
+    case : str
+    infos : sequence of SignalInfo
+        The case's signals, in catalogue order.
+    signals : mapping of str to ndarray
+        ``SimResult.signals``.
+    n : int
+        Number of samples.
+
+    Returns
+    -------
+    rerun.ComponentColumn
+    """
+    blocks: dict[str, list[SignalInfo]] = {}
+    for s in infos:
+        blocks.setdefault(s.block, []).append(s)
+    block_arrays = []
+    for block_infos in blocks.values():
+        fields = [_field_array(np.asarray(signals[s.name]), s.width) for s in block_infos]
+        block_arrays.append(pa.StructArray.from_arrays(fields, names=[s.entity for s in block_infos]))
+    struct = pa.StructArray.from_arrays(block_arrays, names=list(blocks))
+    return rr.ComponentColumn(
+        rr.ComponentDescriptor(bp.signals_component(case)),
+        _ArrowBatch(struct),
+        offsets=np.arange(n + 1, dtype=np.int32),
+    )
+
+
+def time_ns(t: np.ndarray) -> np.ndarray:
+    """``sim_time`` values of sample times ``t`` [s]: ``round(t * 1e9)`` as int64 ns.
+
+    (``rr.TimeColumn(duration=<float seconds>)`` truncates instead of rounding,
+    so ``0.003 s`` would become 2 999 999 ns; this rounds.)
+    """
+    return np.rint(np.asarray(t, dtype=np.float64) * 1e9).astype(np.int64)
+
+
+def _check_case(case: str, p: Params, res: SimResult) -> list[SignalInfo]:
+    """Validate one case; return the signals to record (catalogue + any extras)."""
+    if not isinstance(case, str) or not _CASE_RE.match(case):
+        raise RecordingError(
+            f"case name {case!r} cannot be an entity path part (use letters, digits, '_', '-', '.')"
+        )
+    t = np.asarray(res.t)
+    if t.ndim != 1:
+        raise RecordingError(f"case {case!r}: t has shape {t.shape}, expected (n,)")
+    n = t.shape[0]
+    if n >= 2 and np.any(np.diff(time_ns(t)) <= 0):
+        raise RecordingError(f"case {case!r}: sample times are not increasing at 1 ns resolution")
+    infos = list(catalogue(p))
+    missing = [s.name for s in infos if s.name not in res.signals]
+    if missing:
+        raise RecordingError(f"case {case!r}: result lacks signal(s) {', '.join(missing)}")
+    known = {s.name for s in infos}
+    for name in res.signals:
+        if name not in known:  # record it anyway, nothing is dropped
+            a = np.asarray(res.signals[name])
+            w = 1 if a.ndim == 1 else int(np.prod(a.shape[1:]))
+            labels = (name,) if w == 1 else tuple(f"{name}[{i}]" for i in range(w))
+            field = re.sub(r"\W", "_", name)
+            infos.append(SignalInfo(name, "other", field, labels, "1", "signal not in the catalogue"))
+    seen: set[tuple[str, str]] = set()
+    for s in infos:
+        if (s.block, s.entity) in seen:
+            raise RecordingError(f"case {case!r}: two signals at /{case}/{s.block}/{s.entity}")
+        seen.add((s.block, s.entity))
+        a = np.asarray(res.signals[s.name])
+        want = (n,) if s.width == 1 else (n, s.width)
+        ok = a.shape == want or (s.width == 1 and a.shape == (n, 1))
+        if not ok:
+            raise RecordingError(f"case {case!r}: signal {s.name!r} has shape {a.shape}, expected {want}")
+    return infos
+
+
+def _flatten(d: Mapping[str, Any], prefix: str = "") -> dict[str, Any]:
+    """Nested dict -> dotted keys with scalar (or JSON string) leaves."""
+    out: dict[str, Any] = {}
+    for k, v in d.items():
+        key = f"{prefix}{k}"
+        if isinstance(v, Mapping):
+            out.update(_flatten(v, key + "."))
+        else:
+            out[key] = _scalar_or_json(v)
+    return out
+
+
+def _scalar_or_json(v: Any) -> Any:
+    if isinstance(v, (bool, int, float, str)):
+        return v
+    if isinstance(v, np.generic):
+        return v.item()
+    if v is None:
+        return "null"
+    return json.dumps(_jsonable(v), sort_keys=True)
+
+
+def _jsonable(v: Any) -> Any:
+    if isinstance(v, np.ndarray):
+        return v.tolist()
+    if isinstance(v, np.generic):
+        return v.item()
+    if isinstance(v, Mapping):
+        return {str(k): _jsonable(x) for k, x in v.items()}
+    if isinstance(v, (list, tuple)):
+        return [_jsonable(x) for x in v]
+    if isinstance(v, (bool, int, float, str)) or v is None:
+        return v
+    return str(v)
+
+
+def _send_group(rec: rr.RecordingStream, name: str, fields: Mapping[str, Any]) -> None:
+    """One recording property group, every field typed explicitly.
+
+    (``rr.AnyValues`` caches each field's arrow type per process and drops a
+    later value of another type, e.g. a seed that is ``3`` in one run and
+    ``"appendix"`` in the next; explicit arrays avoid that.)
+    """
+    batches = []
+    for key, v in fields.items():
+        v = _scalar_or_json(v)
+        if isinstance(v, bool):
+            arr = pa.array([v], type=pa.bool_())
+        elif isinstance(v, int) and -(2**63) <= v < 2**63:
+            arr = pa.array([v], type=pa.int64())
+        elif isinstance(v, float):
+            arr = pa.array([v], type=pa.float64())
+        else:
+            arr = pa.array([str(v)], type=pa.string())
+        batches.append(rr.DescribedComponentBatch(_ArrowBatch(arr), rr.ComponentDescriptor(str(key))))
+    if batches:
+        rec.send_property(name, batches)
+
+
+def _fmt(v: Any) -> str:
+    if isinstance(v, float):
+        if math.isnan(v) or math.isinf(v):
+            return str(v)
+        return f"{v:.6g}"
+    s = str(v)
+    return s.replace("|", "\\|").replace("\n", " ")
+
+
+def summary_markdown(
+    run_id: str,
+    experiment: str,
+    cases: Mapping[str, tuple[Params, SimResult]],
+    figures: Sequence[Figure],
+    properties: Mapping[str, Any],
+    summary_md: str,
+    skipped: Sequence[Figure] = (),
+) -> str:
+    """The markdown of the summary panel: the caller's text plus generated tables.
+
+    Parameters
+    ----------
+    run_id, experiment : str
+    cases : mapping of str to (Params, SimResult)
+    figures : sequence of Figure
+    properties : mapping
+        As given to :func:`record_run`; scalar entries go in the run table, a
+        ``metrics`` mapping ``{case: {metric: value}}`` becomes a metric x case
+        table (any other mapping a key/value table).
+    summary_md : str
+    skipped : sequence of Figure
+        Figures left out because a case of theirs is missing.
+
+    Returns
+    -------
+    str
+    """
+    if summary_md.strip():
+        lines = [summary_md.strip(), ""]
+    else:
+        lines = [f"# {experiment}", "", f"Run `{run_id}`", ""]
+    lines += ["## Run", "", "| property | value |", "|---|---|"]
+    for k, v in properties.items():
+        if not isinstance(v, Mapping):
+            val = _scalar_or_json(v)
+            if isinstance(val, str) and len(val) > 80:
+                val = val[:77] + "..."
+            lines.append(f"| {_fmt(k)} | {_fmt(val)} |")
+    lines += ["", "## Cases", "", "| case | plant | NN | samples | t_end [s] | engine | status |", "|---|---|---|---|---|---|---|"]
+    for case, (p, res) in cases.items():
+        nn = "+".join(x for x, on in (("NN", p.nn.on), ("NN_F", p.nnf.on and p.plant == "flexible")) if on) or "off"
+        t_end = float(res.t[-1]) if res.n else float("nan")
+        status = res.status + (f": {res.message}" if res.message else "")
+        lines.append(f"| {case} | {p.plant} | {nn} | {res.n} | {t_end:g} | {res.engine} | {_fmt(status)} |")
+    for k, v in properties.items():
+        if not isinstance(v, Mapping):
+            continue
+        lines += ["", f"## {k}", ""]
+        if v and all(isinstance(x, Mapping) for x in v.values()):
+            cols = list(v)
+            rows: list[str] = []
+            for c in cols:
+                rows += [r for r in _flatten(v[c]) if r not in rows]
+            lines += ["| " + " | ".join([k] + cols) + " |", "|" + "---|" * (len(cols) + 1)]
+            for r in rows:
+                cells = [_fmt(_flatten(v[c]).get(r, "")) for c in cols]
+                lines.append("| " + " | ".join([_fmt(r)] + cells) + " |")
+        else:
+            lines += ["| key | value |", "|---|---|"]
+            for r, x in _flatten(v).items():
+                lines.append(f"| {_fmt(r)} | {_fmt(x)} |")
+    if figures:
+        lines += ["", "## Figures", ""]
+        for f in figures:
+            lines.append(f"* **{f.title}**: {', '.join(f.signals)} of {', '.join(f.cases)}")
+    if skipped:
+        lines += ["", "Not drawn (a case is missing from this run):", ""]
+        lines += [f"* {f.title} (cases {', '.join(f.cases)})" for f in skipped]
+    lines += [
+        "",
+        "## Reading this recording",
+        "",
+        ("* Each case is one entity, `/<case>`, whose struct component `Signals:<case>` "
+         "mirrors the block diagram: signal `/nn/tracking/e` is field `.tracking.e` of `/nn` "
+         "(likewise `/pd/actuator/tau`, `/nn/nn/weights`); float64 as computed."),
+        "* Time axis `sim_time` = simulated time [s].",
+        ("* Legend entries read `<case>: <component> [unit]`; grey lines are the "
+         "actuator limits tau_max / tau_min; black/grey lines are desired trajectories."),
+        "* Tabs *Signals: <case>* show every recorded signal of a case.",
+    ]
+    return "\n".join(lines) + "\n"
+
+
+# ---------------------------------------------------------------- recording
+def _layout(case: str, p: Params, infos: list[SignalInfo]) -> bp.CaseLayout:
+    nn_blocks = tuple(b for b, on in (("nn", p.nn.on), ("fast_nn", p.nnf.on and p.plant == "flexible")) if on)
+    return bp.CaseLayout(case, infos, (float(p.actuator.tau_max), float(p.actuator.tau_min)), nn_blocks)
+
+
+def _drawable(figures: Sequence[Figure], cases: Sequence[str]) -> tuple[list[Figure], list[Figure]]:
+    """Figures whose cases are all in the run, and the others (e.g. an interrupted run)."""
+    ok = [f for f in figures if all(c in cases for c in f.cases)]
+    return ok, [f for f in figures if f not in ok]
+
+
+class RunRecorder:
+    """Incremental writer of one run's recording: open, add each case, finish.
+
+    :func:`record_run` is ``RunRecorder`` + every case + :meth:`finish`.  Used
+    directly, a caller can hand each case over as soon as it is computed:
+    Rerun encodes and compresses a case on its own threads while the next one
+    is computed (the C engine releases the GIL), so little of the recording
+    is left for the end.
+
+    Parameters
+    ----------
+    path : Path
+        Output file (written as ``<path>.part``, renamed by :meth:`finish`).
+    run_id, experiment : str
+    figures : sequence of Figure
+        The experiment's figures; those naming a case that was never added
+        are left out (and listed in the summary).
+    params : mapping of str to Params, optional
+        The cases to come: their figures are checked against the catalogue
+        now, before anything is written.
+
+    Raises
+    ------
+    RecordingError
+        A figure names an unknown signal, or rerun logging is disabled.
+
+    Examples
+    --------
+    >>> with RunRecorder(path, run_id, "pendulum", figures) as rec:   # doctest: +SKIP
+    ...     for case, p in cases.items():
+    ...         rec.add_case(case, p, simulate(p, ...))
+    ...     rec.finish(properties, summary_md)
+    """
+
+    def __init__(
+        self,
+        path: Path,
+        run_id: str,
+        experiment: str,
+        figures: Sequence[Figure],
+        params: Mapping[str, Params] | None = None,
+    ) -> None:
+        self.path = Path(path)
+        self.run_id = run_id
+        self.experiment = experiment
+        self.figures = list(figures)
+        self.cases: dict[str, tuple[Params, SimResult]] = {}
+        self._infos: dict[str, list[SignalInfo]] = {}
+        self._layouts: dict[str, bp.CaseLayout] = {}
+        self._done = False
+        if params:
+            pre = {c: _layout(c, p, list(catalogue(p))) for c, p in params.items()}
+            try:
+                bp.validate_figures(_drawable(self.figures, list(pre))[0], pre)
+            except bp.BlueprintError as exc:
+                raise RecordingError(str(exc)) from None
+        self._tmp = self.path.with_name(self.path.name + ".part")
+        self._rec = rr.RecordingStream(APPLICATION_ID, recording_id=run_id)
+        if not rr.is_enabled(self._rec):
+            raise RecordingError("rerun logging is disabled (is RERUN=off set?); cannot write a recording")
+        self.path.parent.mkdir(parents=True, exist_ok=True)
+        self._rec.save(self._tmp)
+
+    def add_case(self, case: str, p: Params, res: SimResult) -> None:
+        """Send every signal of one case (column-wise; encoding continues in the background).
+
+        Raises
+        ------
+        RecordingError
+            Bad case name, a signal missing or of the wrong shape, a case added twice.
+        """
+        if self._done:
+            raise RecordingError(f"recording {self.path.name} is already finished")
+        if case in self.cases:
+            raise RecordingError(f"case {case!r} added twice")
+        infos = _check_case(case, p, res)
+        self.cases[case] = (p, res)
+        self._infos[case] = infos
+        self._layouts[case] = _layout(case, p, infos)
+        _send_case(self._rec, case, infos, res)
+        _send_limits(self._rec, case, self._layouts[case].limits, time_ns(res.t))
+
+    def finish(self, properties: Mapping[str, Any], summary_md: str) -> None:
+        """Properties, summary panel and blueprint; flush, close, rename into place.
+
+        Raises
+        ------
+        RecordingError
+            No case was added, or a figure names an unknown signal (the
+            partial file is removed).
+        """
+        if self._done:
+            raise RecordingError(f"recording {self.path.name} is already finished")
+        try:
+            if not self.cases:
+                raise RecordingError("nothing to record: the run has no cases")
+            figures, skipped = _drawable(self.figures, list(self.cases))
+            try:
+                blueprint = bp.build_blueprint(self.experiment, self._layouts, figures)
+            except bp.BlueprintError as exc:
+                raise RecordingError(str(exc)) from None
+            rec = self._rec
+            rec.send_recording_name(f"{self.experiment} · {self.run_id}")
+            _send_properties(rec, self.run_id, self.experiment, self.cases, properties, self._infos)
+            md = summary_markdown(self.run_id, self.experiment, self.cases, figures, properties, summary_md,
+                                  skipped=skipped)
+            rec.log(bp.SUMMARY_PATH, rr.TextDocument(md, media_type=rr.MediaType.MARKDOWN), static=True)
+            rec.send_blueprint(blueprint, make_active=True, make_default=True)
+            rec.flush()
+        except BaseException:
+            self.abort()
+            raise
+        rec.disconnect()
+        self._done = True
+        os.replace(self._tmp, self.path)
+
+    def abort(self) -> None:
+        """Close the stream and remove the partial file."""
+        if self._done:
+            return
+        self._done = True
+        try:
+            self._rec.disconnect()
+        finally:
+            self._tmp.unlink(missing_ok=True)
+
+    def __enter__(self) -> Self:
+        return self
+
+    def __exit__(self, exc_type: type[BaseException] | None, exc: BaseException | None,
+                 tb: TracebackType | None) -> None:
+        if exc_type is not None or not self._done:
+            self.abort()
+
+
+def record_run(
+    path: Path,
+    run_id: str,
+    experiment: str,
+    cases: dict[str, tuple[Params, SimResult]],
+    figures: list[Figure],
+    properties: dict[str, Any],
+    summary_md: str,
+) -> None:
+    """Write one run, all its cases, as one ``.rrd`` recording.
+
+    Everything is checked before the file is created; it is written as
+    ``<path>.part`` and renamed when complete.
+
+    Parameters
+    ----------
+    path : Path
+        Output file.
+    run_id : str
+        Recording id.
+    experiment : str
+        Experiment name.
+    cases : dict of str to (Params, SimResult)
+        Every case of the run, in order.
+    figures : list of Figure
+        The experiment's figures (one blueprint view each); a figure naming a
+        case that is not in ``cases`` (an interrupted run) is left out and
+        listed in the summary.
+    properties : dict
+        Recording properties: the resolved spec, seed, git commit, metrics...
+        Scalars go in property group ``satexp``; each mapping gets a group of
+        its own (flattened); other values are stored as JSON.
+    summary_md : str
+        Markdown shown at the top of the summary panel.
+
+    Raises
+    ------
+    RecordingError
+        If a case or figure does not fit (unknown signal, wrong shape, bad
+        case name) or rerun logging is disabled.
+    """
+    if not cases:
+        raise RecordingError("nothing to record: the run has no cases")
+    layouts = {case: _layout(case, p, _check_case(case, p, res)) for case, (p, res) in cases.items()}
+    try:
+        bp.validate_figures(_drawable(figures, list(cases))[0], layouts)
+    except bp.BlueprintError as exc:
+        raise RecordingError(str(exc)) from None
+    with RunRecorder(path, run_id, experiment, figures) as rec:
+        for case, (p, res) in cases.items():
+            rec.add_case(case, p, res)
+        rec.finish(properties, summary_md)
+
+
+CHUNK_ROWS = 4096
+"""Samples per chunk: the viewer's own compaction size; several chunks per
+case also let Rerun encode one while the next is being built (measured: 25 %
+less time than one chunk per case for flexible_sine)."""
+
+
+def _send_case(rec: rr.RecordingStream, case: str, infos: Sequence[SignalInfo], res: SimResult) -> None:
+    """All signals of one case, column-wise, in chunks of :data:`CHUNK_ROWS` samples."""
+    ns = time_ns(res.t)
+    n = ns.size
+    for a in range(0, n, CHUNK_ROWS):
+        b = min(a + CHUNK_ROWS, n)
+        part = {s.name: np.asarray(res.signals[s.name])[a:b] for s in infos}
+        rr.send_columns(
+            bp.case_path(case),
+            indexes=[rr.TimeColumn(bp.TIMELINE, duration=ns[a:b].view("timedelta64[ns]"))],
+            columns=[case_column(case, infos, part, b - a)],
+            recording=rec,
+            strict=True,
+        )
+
+
+def layout_entry(case: str, info: SignalInfo) -> dict[str, Any]:
+    """Where a signal lives in the recording (an entry of property ``case.<case>`` ``layout``)."""
+    return {
+        "entity": bp.case_path(case),
+        "component": bp.signals_component(case),
+        "field": f"{info.block}.{info.entity}",
+        "path": bp.signal_path(case, info),
+        "labels": list(info.labels),
+        "unit": info.unit,
+        "doc": info.doc,
+    }
+
+
+def _send_limits(rec: rr.RecordingStream, case: str, limits: tuple[float, float], ns: np.ndarray) -> None:
+    """Constant tau_max / tau_min over the case's time span (two samples)."""
+    if ns.size == 0:
+        return
+    span = np.array([ns[0], ns[-1]] if ns.size > 1 else [ns[0]], dtype=np.int64)
+    vals = np.tile(np.array(limits, dtype=np.float64), (span.size, 1))
+    path = bp.limits_path(case)
+    rr.send_columns(
+        path,
+        indexes=[rr.TimeColumn(bp.TIMELINE, duration=span.view("timedelta64[ns]"))],
+        columns=rr.Scalars.columns(scalars=vals),
+        recording=rec,
+        strict=True,
+    )
+    rec.log(
+        path,
+        rr.SeriesLines(
+            names=bp.limit_series_names(limits),
+            colors=bp.rgb_array([bp.LIMIT_COLOR, bp.LIMIT_COLOR]),
+            widths=[bp.LIMIT_WIDTH, bp.LIMIT_WIDTH],
+        ),
+        static=True,
+    )
+
+
+def _send_properties(
+    rec: rr.RecordingStream,
+    run_id: str,
+    experiment: str,
+    cases: Mapping[str, tuple[Params, SimResult]],
+    properties: Mapping[str, Any],
+    infos_of: Mapping[str, Sequence[SignalInfo]],
+) -> None:
+    main: dict[str, Any] = {"run_id": run_id, "experiment": experiment, "cases": ",".join(cases)}
+    for k, v in properties.items():
+        if isinstance(v, Mapping):
+            _send_group(rec, str(k), _flatten(v))
+        else:
+            main[str(k)] = _scalar_or_json(v)
+    _send_group(rec, "satexp", main)
+    for case, (p, res) in cases.items():
+        _send_group(rec, f"case.{case}", {
+            "params": json.dumps(_jsonable(p.to_dict()), sort_keys=True),
+            "status": res.status, "message": res.message, "engine": res.engine, "samples": res.n,
+            "layout": json.dumps({s.name: layout_entry(case, s) for s in infos_of[case]}),
+        })
+
+
+# ---------------------------------------------------------------- viewer
+def viewer_command(path: Path, web: bool = False) -> list[str]:
+    """The command line that opens ``path`` in the Rerun viewer.
+
+    Parameters
+    ----------
+    path : Path
+        A ``.rrd`` file.
+    web : bool
+        Serve the web viewer on 127.0.0.1 (and open a browser) instead of the
+        native viewer.
+
+    Returns
+    -------
+    list of str
+    """
+    exe = shutil.which("rerun")
+    cmd = [exe] if exe else [sys.executable, "-m", "rerun"]
+    if web:
+        cmd += ["--web-viewer", "--bind", "127.0.0.1"]
+    return cmd + [str(path)]
+
+
+def view(path: Path, web: bool = False) -> None:
+    """Open a recording in the native Rerun viewer, or with ``web=True`` in a browser.
+
+    Blocks until the viewer exits (for the web viewer: until interrupted).
+
+    Parameters
+    ----------
+    path : Path
+        A ``.rrd`` file.
+    web : bool
+        Serve the web viewer on 127.0.0.1 instead of opening the native one.
+
+    Raises
+    ------
+    RecordingError
+        If the file does not exist or the viewer cannot be started.
+    """
+    path = Path(path)
+    if not path.is_file():
+        raise RecordingError(f"no recording at {path}")
+    cmd = viewer_command(path, web=web)
+    env = dict(os.environ)
+    env.setdefault("RERUN_ANALYTICS", "off")
+    try:
+        subprocess.run(cmd, check=True, env=env)
+    except FileNotFoundError:
+        raise RecordingError("the rerun viewer is not installed (pip install rerun-sdk==0.41.0)") from None
+    except subprocess.CalledProcessError as exc:
+        raise RecordingError(f"the rerun viewer exited with status {exc.returncode}") from None
+    except KeyboardInterrupt:
+        pass

@@ -1,0 +1,378 @@
+"""The Rerun recording of a run: every signal of every case, exact, at its address,
+on ``sim_time``; one blueprint view per figure; properties; the summary.
+
+Synthetic runs (shapes from the catalogue) test the recorder on its own; the
+real-engine tests run when the C core is built.
+"""
+
+from __future__ import annotations
+
+import json
+import os
+import subprocess
+import sys
+from pathlib import Path
+
+import numpy as np
+import pytest
+
+from satexp.figures import Figure
+from satexp.params import Params, defaults, from_dict
+from satexp.signals import SimResult, catalogue
+
+rr = pytest.importorskip("rerun")
+pytestmark = pytest.mark.filterwarnings("error::rerun.error_utils.RerunWarning")
+
+from satexp import blueprint as bp
+from satexp.recording import RecordingError, record_run, time_ns, view, viewer_command
+from satexp.rrdread import RrdReadError, read_rrd
+
+ROOT = Path(__file__).resolve().parents[1]
+
+
+# ---------------------------------------------------------------- helpers
+def synth(p: Params, seed: int, n: int | None = None, status: str = "ok") -> SimResult:
+    """A SimResult of the catalogue's shapes: random float64 (all bits in use), some zeros, a NaN."""
+    n = p.n_samples if n is None else n
+    t = np.arange(n) * p.dt
+    rng = np.random.default_rng(seed)
+    sig: dict[str, np.ndarray] = {}
+    for s in catalogue(p):
+        a = rng.standard_normal((n, s.width)) * 10.0 ** rng.integers(-6, 3)
+        if s.name == "v":
+            a[:] = 0.0
+        if s.name == "delta" and n > 3:
+            a[1] = -0.0
+            a[2] = np.nan
+        sig[s.name] = a[:, 0].copy() if s.width == 1 and s.name not in ("nn_W", "nnf_W") else a
+    return SimResult(t=t, signals=sig, status=status, message="" if status == "ok" else "diverged at t = 1")
+
+
+def nn_case(p: Params) -> Params:
+    q = p.replace()
+    q.nn.on = True
+    if q.plant == "flexible":
+        q.nnf.on = True
+    return q
+
+
+def short(p: Params, t_final: float = 0.5) -> Params:
+    return p.replace(t_final=t_final)
+
+
+def figures_for(plant: str) -> list[Figure]:
+    base = [
+        Figure("a", f"Fig. A ({plant}): tracking errors e, PD", ["pd"], ["e"]),
+        Figure("b", f"Fig. B ({plant}): control tau, PD vs NN [N·m]", ["pd", "nn"], ["tau"], limits=True),
+        Figure("c", f"Fig. C ({plant}): x vs xd, NN", ["nn"], ["x", "xd"]),
+        Figure("d", f"Fig. D ({plant}): NN output", ["nn"], ["nn_out"]),
+        Figure("e", f"Fig. E ({plant}): first error component, PD vs NN", ["pd", "nn"], ["e"], components=[0]),
+    ]
+    if plant == "flexible":
+        base.append(Figure("f", "Fig. F: flexible modes qf, PD vs NN", ["pd", "nn"], ["qf"]))
+    return base
+
+
+def assert_exact(rrd, case: str, p: Params, res: SimResult) -> None:
+    """Every catalogue signal of a case is in the recording, bit for bit, at its address."""
+    want_ns = time_ns(res.t)
+    for s in catalogue(p):
+        addr = f"/{case}/{s.block}/{s.entity}"
+        assert addr in rrd.entities, f"{addr} missing"
+        e = rrd.entities[addr]
+        assert e.entity == f"/{case}"
+        assert e.component == f"Signals:{case}"
+        assert e.field == f"{s.block}.{s.entity}"
+        assert e.signal == s.name
+        assert e.timelines == ["sim_time"]
+        assert e.names == list(s.labels)
+        np.testing.assert_array_equal(e.t_ns, want_ns)
+        np.testing.assert_allclose(e.t, res.t, rtol=0, atol=1e-12)
+        a = np.asarray(res.signals[s.name], dtype=np.float64).reshape(res.n, -1)
+        assert e.values.dtype == np.float64
+        assert e.values.shape == a.shape
+        assert e.values.tobytes() == a.tobytes(), f"{addr} differs"  # exact, NaN and -0.0 included
+
+
+def props(seed: int = 3) -> dict:
+    return {"seed": seed, "git_commit": "0123abcd", "engine": "c", "section": "Sec. 3.5",
+            "metrics": {"pd": {"e1_rms": 0.25, "sat_frac": 0.5}, "nn": {"e1_rms": 0.125, "sat_frac": 0.25}}}
+
+
+@pytest.fixture(scope="module")
+def pendulum_run(tmp_path_factory):
+    p = short(defaults("pendulum"), 2.0)
+    cases = {"pd": (p, synth(p, 1)), "nn": (nn_case(p), synth(nn_case(p), 2))}
+    path = tmp_path_factory.mktemp("rec") / "run.rrd"
+    figs = figures_for("pendulum")
+    record_run(path, "pendulum-s3-test", "pendulum", cases, figs, props(), "Generalized pendulum, *test*.")
+    return path, cases, figs
+
+
+# ---------------------------------------------------------------- round trip
+@pytest.mark.parametrize("plant", ["pendulum", "twolink", "flexible"])
+def test_every_signal_exact_at_its_address(tmp_path, plant):
+    p = short(defaults(plant))
+    cases = {"pd": (p, synth(p, 1)), "nn": (nn_case(p), synth(nn_case(p), 2))}
+    if plant == "flexible":
+        cases["pd_appendix"] = (p, synth(p, 3))
+        cases["nn_appendix"] = (nn_case(p), synth(nn_case(p), 4))
+    path = tmp_path / "run.rrd"
+    record_run(path, f"{plant}-run", plant, cases, figures_for(plant), props(), "")
+    rrd = read_rrd(path)
+    assert rrd.application_id == "satexp"
+    assert rrd.recording_id == f"{plant}-run"
+    assert rrd.cases() == list(cases)
+    for case, (cp, res) in cases.items():
+        assert_exact(rrd, case, cp, res)
+        assert set(rrd.signals(case)) == {s.name for s in catalogue(cp)}
+        lim = rrd.entities[f"/{case}/actuator/limits"]
+        assert lim.timelines == ["sim_time"]
+        np.testing.assert_array_equal(lim.values, [[cp.actuator.tau_max, cp.actuator.tau_min]] * 2)
+        np.testing.assert_array_equal(lim.t_ns, time_ns(res.t)[[0, -1]])
+        assert [n.split(" =")[0] for n in lim.names] == ["tau_max", "tau_min"]
+    assert not path.with_name(path.name + ".part").exists()
+
+
+def test_one_chunk_boundary_and_diverged_short_case(tmp_path):
+    from satexp.recording import CHUNK_ROWS
+
+    p = defaults("pendulum").replace(t_final=(2 * CHUNK_ROWS + 10) * 1e-3)
+    cases = {"pd": (p, synth(p, 5)), "nn": (nn_case(p), synth(nn_case(p), 6, n=CHUNK_ROWS + 1, status="diverged")),
+             "x0": (p, synth(p, 7, n=1))}
+    path = tmp_path / "run.rrd"
+    record_run(path, "r", "pendulum", cases, [], {}, "")
+    rrd = read_rrd(path)
+    for case, (cp, res) in cases.items():
+        assert_exact(rrd, case, cp, res)
+    assert "diverged at t = 1" in rrd.summary
+
+
+def test_empty_case_is_recorded_as_layout_only(tmp_path):
+    p = defaults("pendulum")
+    cases = {"pd": (p, synth(p, 1, n=50)), "nn": (p, synth(p, 1, n=0, status="diverged"))}
+    path = tmp_path / "run.rrd"
+    record_run(path, "r", "pendulum", cases, [], {}, "")
+    rrd = read_rrd(path)
+    assert_exact(rrd, "pd", p, cases["pd"][1])
+    assert not [a for a in rrd.entities if a.startswith("/nn/")]
+    assert "nn" in rrd.layout("nn") or rrd.layout("nn")  # layout still describes the signals
+
+
+def test_extra_signal_not_in_catalogue_is_kept(tmp_path):
+    p = short(defaults("pendulum"))
+    res = synth(p, 1)
+    res.signals["my diag"] = np.linspace(0, 1, res.n)
+    path = tmp_path / "run.rrd"
+    record_run(path, "r", "pendulum", {"pd": (p, res)}, [], {}, "")
+    e = read_rrd(path).signals("pd")["my diag"]
+    assert e.path == "/pd/other/my_diag"
+    assert e.values[:, 0].tobytes() == res.signals["my diag"].tobytes()
+
+
+# ---------------------------------------------------------------- blueprint
+def test_one_view_per_figure_titled(pendulum_run):
+    path, cases, figs = pendulum_run
+    rrd = read_rrd(path)
+    titles = rrd.view_titles
+    for f in figs:
+        assert titles.count(f.title) == 1, f.title
+    assert titles[: len(figs)] == [f.title for f in figs]  # layout order
+    views = {v.name: v for v in rrd.views}
+    assert views["Run summary"].kind == "TextDocument"
+    assert views["Run summary"].origin == bp.SUMMARY_PATH
+    for f in figs:
+        v = views[f.title]
+        assert v.kind == "TimeSeries"
+        for c in f.cases:
+            assert f"/{c}" in v.contents
+        assert (f"/{f.cases[0]}/actuator/limits" in v.contents) == f.limits
+    # every case gets an overview view of all its signals
+    for c in cases:
+        assert any(v.origin == f"/{c}" for v in rrd.views)
+
+
+def test_figure_naming_unknown_case_or_signal_is_a_one_line_error(tmp_path):
+    p = short(defaults("pendulum"))
+    cases = {"pd": (p, synth(p, 1))}
+    for fig, needle in [(Figure("9", "Fig. 9", ["pd"], ["zeta"]), "no signal 'zeta'"),
+                        (Figure("9", "Fig. 9", ["pd"], ["e"], components=[5]), "asked for [5]")]:
+        with pytest.raises(RecordingError) as ei:
+            record_run(tmp_path / "x.rrd", "r", "pendulum", cases, [fig], {}, "")
+        assert needle in str(ei.value) and "\n" not in str(ei.value)
+    assert not (tmp_path / "x.rrd").exists()
+
+
+def test_figure_of_a_case_not_in_the_run_is_left_out_and_listed(tmp_path):
+    p = short(defaults("pendulum"))
+    figs = [Figure("1", "Fig. 1: e of pd", ["pd"], ["e"]), Figure("2", "Fig. 2: e of pd and nn", ["pd", "nn"], ["e"])]
+    path = tmp_path / "x.rrd"
+    record_run(path, "r", "pendulum", {"pd": (p, synth(p, 1))}, figs, {}, "")  # e.g. interrupted before nn
+    rrd = read_rrd(path)
+    assert "Fig. 1: e of pd" in rrd.view_titles and "Fig. 2: e of pd and nn" not in rrd.view_titles
+    assert "Not drawn" in rrd.summary and "Fig. 2: e of pd and nn (cases pd, nn)" in rrd.summary
+
+
+def test_run_recorder_case_by_case(tmp_path):
+    from satexp.recording import RunRecorder
+
+    p = short(defaults("flexible"))
+    figs = figures_for("flexible")
+    with pytest.raises(RecordingError, match="no signal 'nope'"):  # checked before any file exists
+        RunRecorder(tmp_path / "bad.rrd", "r", "flexible", [Figure("1", "x", ["pd"], ["nope"])], params={"pd": p})
+    assert not list(tmp_path.iterdir())
+    path = tmp_path / "inc.rrd"
+    with RunRecorder(path, "inc", "flexible", figs, params={"pd": p, "nn": nn_case(p)}) as rec:
+        for case, cp, seed in (("pd", p, 1), ("nn", nn_case(p), 2)):
+            res = synth(cp, seed)
+            rec.add_case(case, cp, res)
+            assert not path.exists() and path.with_name("inc.rrd.part").exists()
+        with pytest.raises(RecordingError, match="added twice"):
+            rec.add_case("pd", p, res)
+        rec.finish({"seed": 1}, "incremental")
+    rrd = read_rrd(path)
+    assert_exact(rrd, "nn", nn_case(p), res)
+    assert [t for t in rrd.view_titles if t.startswith("Fig.")] == [f.title for f in figs]
+    # leaving the block without finish() leaves nothing behind
+    with RunRecorder(tmp_path / "gone.rrd", "g", "flexible", figs) as rec:
+        rec.add_case("pd", p, synth(p, 1))
+    assert not (tmp_path / "gone.rrd").exists() and not (tmp_path / "gone.rrd.part").exists()
+
+
+def test_series_names_carry_case_and_unit():
+    p = defaults("twolink")
+    e = next(s for s in catalogue(p) if s.name == "e")
+    assert bp.series_names("nn", e) == ["nn: e1 [rad]", "nn: e2 [rad]", "nn: e1_dot [rad/s]", "nn: e2_dot [rad/s]"]
+    w = next(s for s in catalogue(p) if s.name == "nn_wnorm")
+    assert bp.series_names("pd", w) == ["pd: ||W||_F"]
+    assert bp.selector(e) == ".tracking.e[]"
+    assert bp.selector(w) == ".nn.weight_norm"
+
+
+# ---------------------------------------------------------------- properties, summary
+def test_properties(pendulum_run):
+    path, cases, _ = pendulum_run
+    rrd = read_rrd(path)
+    main = rrd.properties["satexp"]
+    assert main["run_id"] == "pendulum-s3-test"
+    assert main["experiment"] == "pendulum"
+    assert main["seed"] == 3
+    assert main["git_commit"] == "0123abcd"
+    assert main["cases"] == "pd,nn"
+    assert rrd.properties["metrics"]["pd.e1_rms"] == 0.25
+    assert rrd.properties["metrics"]["nn.sat_frac"] == 0.25
+    assert rrd.recording_name == "pendulum · pendulum-s3-test"
+    for case, (p, res) in cases.items():
+        assert from_dict(rrd.params(case)) == p
+        g = rrd.properties[f"case.{case}"]
+        assert g["samples"] == res.n and g["status"] == res.status and g["engine"] == res.engine
+        lay = rrd.layout(case)
+        assert lay["tau"]["path"] == f"/{case}/actuator/tau"
+        assert lay["tau"]["entity"] == f"/{case}" and lay["tau"]["field"] == "actuator.tau"
+
+
+def test_summary_panel(pendulum_run):
+    path, _, figs = pendulum_run
+    md = read_rrd(path).summary
+    assert md.startswith("Generalized pendulum, *test*.")  # the caller's text comes first
+    assert "| pd | pendulum | off |" in md and "| nn | pendulum | NN |" in md
+    assert "| e1_rms | 0.25 | 0.125 |" in md
+    assert "| git_commit | 0123abcd |" in md
+    for f in figs:
+        assert f.title in md
+
+
+# ---------------------------------------------------------------- errors
+def test_bad_input_is_a_one_line_error(tmp_path):
+    p = short(defaults("pendulum"))
+    good = synth(p, 1)
+    bad_shape = synth(p, 1)
+    bad_shape.signals["e"] = bad_shape.signals["e"][:, :1]
+    missing = synth(p, 1)
+    del missing.signals["tau"]
+    for case, res, needle in [("pd", bad_shape, "signal 'e' has shape"), ("pd", missing, "lacks signal(s) tau"),
+                              ("p d/x", good, "cannot be an entity path part")]:
+        with pytest.raises(RecordingError) as ei:
+            record_run(tmp_path / "x.rrd", "r", "pendulum", {case: (p, res)}, [], {}, "")
+        assert needle in str(ei.value) and "\n" not in str(ei.value)
+    with pytest.raises(RecordingError, match="no cases"):
+        record_run(tmp_path / "x.rrd", "r", "pendulum", {}, [], {}, "")
+    assert not (tmp_path / "x.rrd").exists()
+
+
+def test_reader_errors(tmp_path):
+    with pytest.raises(RrdReadError, match="no recording at"):
+        read_rrd(tmp_path / "nope.rrd")
+    junk = tmp_path / "junk.rrd"
+    junk.write_bytes(b"not an rrd at all")
+    with pytest.raises(RrdReadError):
+        read_rrd(junk)
+
+
+def test_viewer_command_and_missing_file(tmp_path):
+    f = tmp_path / "r.rrd"
+    cmd = viewer_command(f, web=True)
+    assert cmd[-1] == str(f)
+    assert cmd[cmd.index("--bind") + 1] == "127.0.0.1" and "--web-viewer" in cmd
+    assert "--web-viewer" not in viewer_command(f)
+    with pytest.raises(RecordingError, match="no recording at"):
+        view(f)
+
+
+def test_no_record_paths_do_not_import_rerun():
+    code = ("import sys; import satexp.runner, satexp.cli, satexp.export, satexp.engine; "
+            "assert 'rerun' not in sys.modules, sorted(m for m in sys.modules if m.startswith('rerun'))")
+    subprocess.run([sys.executable, "-c", code], check=True, cwd=ROOT,
+                   env={**os.environ, "PYTHONPATH": str(ROOT / "src")})
+
+
+# ---------------------------------------------------------------- real engine
+def _engine_or_skip():
+    try:
+        from satexp import (
+            engine,  # noqa: F401
+            runner,
+        )
+    except (ImportError, OSError) as exc:  # pragma: no cover - engine not built
+        pytest.skip(f"engine not available: {exc}")
+    return runner
+
+
+@pytest.mark.parametrize("experiment", ["pendulum", "flexible_sine"])
+def test_real_run_recording(tmp_path, experiment):
+    runner = _engine_or_skip()
+    req = runner.make_request(runner.load_experiment(experiment))
+    if experiment == "flexible_sine":
+        req.cases = {c: p.replace(t_final=3.0) for c, p in req.cases.items()}
+    out = runner.compute(req)
+    path = tmp_path / "run.rrd"
+    runner.record_to(path, "real-run", req, out)
+    rrd = read_rrd(path)
+    raw = 0
+    for c, o in out.cases.items():
+        assert_exact(rrd, c, o.params, o.result)
+        raw += o.result.t.nbytes + sum(np.asarray(a).nbytes for a in o.result.signals.values())
+    for f in req.figures:
+        assert rrd.view_titles.count(f.title) == 1
+    assert rrd.properties["satexp"]["experiment"] == experiment
+    assert "e1_rms" in json.dumps(rrd.properties["metrics"])
+    assert path.stat().st_size <= raw, f"rrd {path.stat().st_size} B > raw float64 {raw} B"
+
+
+def test_property_types_may_change_between_runs_of_one_process(tmp_path):
+    p = short(defaults("pendulum"), 0.1)
+    cases = {"pd": (p, synth(p, 1))}
+    for i, seed in enumerate([3, "appendix", 2.5, True]):
+        path = tmp_path / f"r{i}.rrd"
+        record_run(path, f"r{i}", "pendulum", cases, [], {"seed": seed, "metrics": {"pd": {"x": seed}}}, "")
+        rrd = read_rrd(path)
+        assert rrd.properties["satexp"]["seed"] == seed
+        assert rrd.properties["metrics"]["pd.x"] == seed
+
+
+def test_case_colour_families_are_disjoint():
+    fams = [set(bp.series_colors(ci, 4)) for ci in range(6)]
+    for i in range(len(fams)):
+        for j in range(i):
+            assert not fams[i] & fams[j], (i, j)
+    assert len(set(bp.series_colors(1, 84))) == 84  # 82 two-link weights + norm still distinct
