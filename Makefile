@@ -31,16 +31,16 @@ build/sx_driver: csrc/tests/sx_driver.c $(LIB)
 	$(CC) $(CSTD) $(CFLAGS) $(FPFLAGS) -Icsrc $< $(LIB) -lm -o $@
 
 binding: $(LIB)
-	@$(PYTHON) -c "import cffi" 2>/dev/null || $(PYTHON) -m pip install -q "cffi>=1.17"
+	@$(PYTHON) -c "import cffi" 2>/dev/null || $(PYTHON) -m pip install -q --root-user-action=ignore --disable-pip-version-check "cffi>=1.17"
 	SATEXP_CFLAGS="$(CSTD) $(CFLAGS) $(FPFLAGS)" $(PYTHON) src/satexp/_build_ffi.py
 
 install: binding
-	@$(PYTHON) -c "import numpy, cffi, rerun, rich, setuptools, wheel" 2>/dev/null || $(PYTHON) -m pip install -q "numpy>=1.26" "cffi>=1.17" "rerun-sdk==0.41.0" "rich>=13" "setuptools>=68" wheel
-	$(PYTHON) -m pip install -q --no-build-isolation --no-deps -e .
+	@$(PYTHON) -c "import numpy, cffi, rerun, rich, setuptools, wheel" 2>/dev/null || $(PYTHON) -m pip install -q --root-user-action=ignore --disable-pip-version-check "numpy>=1.26" "cffi>=1.17" "rerun-sdk==0.41.0" "rich>=13" "setuptools>=68" wheel
+	$(PYTHON) -m pip install -q --root-user-action=ignore --disable-pip-version-check --no-build-isolation --no-deps -e .
 	@command -v pyenv >/dev/null 2>&1 && pyenv rehash || true
 
 test: install
-	@$(PYTHON) -c "import pytest, xdist, scipy, control, pyarrow" 2>/dev/null || $(PYTHON) -m pip install -q "pytest>=8" "pytest-xdist>=3" "scipy>=1.11" "control>=0.10" "pyarrow>=14"
+	@$(PYTHON) -c "import pytest, xdist, scipy, control, pyarrow" 2>/dev/null || $(PYTHON) -m pip install -q --root-user-action=ignore --disable-pip-version-check "pytest>=8" "pytest-xdist>=3" "scipy>=1.11" "control>=0.10" "pyarrow>=14"
 	$(PYTHON) -m pytest -q -n 2
 
 bench: lib
