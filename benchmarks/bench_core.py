@@ -43,19 +43,13 @@ def flexible_nn() -> params.Params:
 
 
 def bare_run_time(p: params.Params, repeat: int = 50) -> float:
-    """Median time of the sx_sim_run call alone (buffers prepared beforehand)."""
+    """Median time of the sx_sim_run call alone, every signal written into the
+    engine's own column layout (allocated once, so page faults are not counted)."""
     w = weights_for(p, 0)
     sim = CoreSim(p, w)
     ref = reference_rows(p)
     n = ref.shape[0]
-    sig = ffi.new("sx_signals *")
-    keep = []
-    for name in ("t", "x", "xd", "e", "r", "w", "v", "u", "tau", "delta", "nn_out", "nn_wnorm", "nn_W",
-                 "zeta", "zeta_hat", "zeta_tilde", "xi_bar", "qf", "qf_dot", "w_F", "v_F", "u_F", "tau_F",
-                 "delta_F", "nnf_out", "nnf_wnorm", "nnf_W"):
-        a = np.empty(n * 32)
-        keep.append(a)
-        setattr(sig, name, ffi.cast("double *", ffi.from_buffer(a)))
+    _cols, _t, sig = sim.columns(n)
     done = ffi.new("long *")
     rp = ffi.cast("double *", ffi.from_buffer(ref))
 
@@ -114,9 +108,9 @@ def main() -> None:
     rows = []
     pf = flexible_nn()
     wf = weights_for(pf, 0)
+    t_bare = bare_run_time(pf)
     t_c = median_time(lambda: simulate(pf, wf, "c"), 30)
     t_py = median_time(lambda: simulate(pf, wf, "python"), 3)
-    t_bare = bare_run_time(pf)
     n = pf.n_samples
     rows.append(("flexible, both NNs", "C engine (simulate)", t_c, t_c / n))
     rows.append(("flexible, both NNs", "C sx_sim_run alone", t_bare, t_bare / n))
@@ -124,11 +118,11 @@ def main() -> None:
 
     pp = params.defaults("pendulum")
     wp = weights_for(pp, 0)
+    tp_bare = bare_run_time(pp)
     tp_c = median_time(lambda: simulate(pp, wp, "c"), 30)
     tp_py = median_time(lambda: simulate(pp, wp, "python"), 3)
     tp_ct = median_time(control_pendulum_pd_sampled(pp), 3)
     tp_cc = median_time(control_pendulum_pd_continuous(pp), 3)
-    tp_bare = bare_run_time(pp)
     npn = pp.n_samples
     rows.append(("pendulum PD", "C engine (simulate)", tp_c, tp_c / npn))
     rows.append(("pendulum PD", "numpy reference", tp_py, tp_py / npn))

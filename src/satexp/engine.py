@@ -204,23 +204,42 @@ class CoreSim:
         """Copy of the continuous state."""
         return np.frombuffer(ffi.buffer(lib.sx_sim_state(self.sim), 8 * self._sz.nstate), dtype=np.float64).copy()
 
+    def columns(self, n: int) -> tuple[dict[str, np.ndarray], np.ndarray, Any]:
+        """Fresh signal columns for ``n`` samples and the ``sx_signals`` pointing at them.
+
+        All columns are views of one buffer, each starting 64 bytes further into
+        the 4 KiB page than the last: separately allocated columns all start at
+        the same page offset, and the ~30 streams the core writes per sample then
+        fight over the same L1 cache sets (measured: about 2x slower).
+        """
+        z, p = self._sz, self.p
+        cols: dict[str, np.ndarray] = {}
+        sig = ffi.new("sx_signals *")
+        infos = catalogue(p)
+        shapes = [(n, i.width) if (i.width > 1 or i.name in ("nn_W", "nnf_W")) else (n,) for i in infos]
+        sizes = [int(np.prod(sh)) for sh in shapes]
+        offsets, off = [], 0
+        for k, sz in enumerate(sizes + [n]):
+            off += (-off - 8 * k) % 512  # column k starts at byte -64*k mod 4096
+            offsets.append(off)
+            off += sz
+        buf = np.empty(off)
+        for info, sh, o, sz in zip(infos, shapes, offsets, sizes):
+            arr = buf[o : o + sz].reshape(sh)
+            cols[info.name] = arr
+            setattr(sig, info.name, _wptr(arr))
+        names = SIGNAL_NAMES_BASE + (SIGNAL_NAMES_FAST if z.nnf_in else ())
+        assert set(cols) == set(names)
+        tcol = buf[offsets[-1] : offsets[-1] + n]
+        sig.t = _wptr(tcol)
+        return cols, tcol, sig
+
     def run(self, ref: np.ndarray, t: np.ndarray) -> SimResult:
         """Run every sample of ``ref`` [n, 3*nj] through ``sx_sim_run`` into fresh columns."""
         z, p = self._sz, self.p
         n = ref.shape[0]
         ref = _as_c_array(ref, (n, z.nref), "ref")
-        cols: dict[str, np.ndarray] = {}
-        sig = ffi.new("sx_signals *")
-        names = SIGNAL_NAMES_BASE + (SIGNAL_NAMES_FAST if z.nnf_in else ())
-        for info in catalogue(p):
-            arr = np.empty((n, info.width)) if info.width > 1 or info.name in ("nn_W", "nnf_W") else np.empty(n)
-            if info.name in ("nn_W",) and arr.ndim == 1:
-                arr = arr.reshape(n, 1)
-            cols[info.name] = arr
-            setattr(sig, info.name, _wptr(arr))
-        assert set(cols) == set(names)
-        tcol = np.empty(n)
-        sig.t = _wptr(tcol)
+        cols, tcol, sig = self.columns(n)
         n_done = ffi.new("long *")
         code = lib.sx_sim_run(self.sim, n, _ptr(ref), sig, n_done)
         k = int(n_done[0])
