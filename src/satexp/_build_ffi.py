@@ -24,8 +24,8 @@ BUILD = ROOT / "build"
 
 def cdef_from_header(text: str) -> str:
     """Turn satexp.h into a cffi cdef: drop preprocessor lines, inline integer macros."""
-    macros = dict(re.findall(r"^#define\s+(SX_[A-Z_]+)\s+(\d+)", text, flags=re.M))
-    text = re.sub(r"/\*.*?\*/", "", text, flags=re.S)
+    macros = dict(re.findall(r"^#define\s+(SX_[A-Z_]+)\s+(\d+)", text, flags=re.MULTILINE))
+    text = re.sub(r"/\*.*?\*/", "", text, flags=re.DOTALL)
     text = re.sub(r"//[^\n]*", "", text)
     lines = [ln for ln in text.splitlines() if not ln.lstrip().startswith("#")]
     body = "\n".join(lines).replace('extern "C" {', "")

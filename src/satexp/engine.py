@@ -19,7 +19,7 @@ import numpy as np
 
 from .params import LAW_CODE, PLANT_CODE, Params
 from .signals import SIGNAL_NAMES_BASE, SIGNAL_NAMES_FAST, SimResult, catalogue
-from .trajectory import reference_rows, sample_times
+from .trajectory import reference_rows
 from .weights import Weights
 
 ENGINES = ("c", "python")
@@ -234,7 +234,7 @@ class CoreSim:
         sig.t = _wptr(tcol)
         return cols, tcol, sig
 
-    def run(self, ref: np.ndarray, t: np.ndarray) -> SimResult:
+    def run(self, ref: np.ndarray) -> SimResult:
         """Run every sample of ``ref`` [n, 3*nj] through ``sx_sim_run`` into fresh columns."""
         z, p = self._sz, self.p
         n = ref.shape[0]
@@ -285,10 +285,9 @@ def simulate(p: Params, w: Weights, engine: str = "c") -> SimResult:
         Every signal of :func:`satexp.signals.catalogue`; on divergence the
         samples computed so far, ``status="diverged"`` and a message.
     """
-    t = sample_times(p)
-    ref = reference_rows(p, t)
+    ref = reference_rows(p)
     if engine == "c":
-        return CoreSim(p, w).run(ref, t)
+        return CoreSim(p, w).run(ref)
     if engine == "python":
         from .reference import simulate_reference
 

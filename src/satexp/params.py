@@ -149,7 +149,7 @@ class Params:
     @property
     def n_samples(self) -> int:
         """Samples t = k dt, k = 0..round(t_final/dt)."""
-        return int(round(self.t_final / self.dt)) + 1
+        return round(self.t_final / self.dt) + 1
 
     def to_dict(self) -> dict[str, Any]:
         """Plain-dict form (resolved spec), JSON/TOML friendly."""

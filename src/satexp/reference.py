@@ -24,8 +24,8 @@ e = q_d - q for the Lagrangian loop (4.2).
 from __future__ import annotations
 
 import math
+from collections.abc import Callable
 from dataclasses import dataclass, field
-from typing import Callable
 
 import numpy as np
 

@@ -68,13 +68,7 @@ def catalogue(p: Params) -> list[SignalInfo]:
     """
     nj = p.nj
     j = tuple(str(i + 1) for i in range(nj))
-    if p.plant == "pendulum":
-        xu, tu = "rad, rad/s", "N·m"
-    elif p.plant == "twolink":
-        xu, tu = "rad, rad/s", "N·m"
-    else:
-        xu, tu = "rad, rad/s", "N·m"
-    nw = (p.nn.n_hidden + 1) * nj
+    xu, tu = "rad, rad/s", "N·m"  # every plant of the text is rotational
     out = [
         SignalInfo("xd", "reference", "xd", _state_labels(p, "xd"), xu, "desired state x_d (3.2) / [q_d, q_d']"),
         SignalInfo("x", "plant", "x", _state_labels(p, "x"), xu, "plant state x (3.1) / [q, q'] (4.29)"),
@@ -88,8 +82,8 @@ def catalogue(p: Params) -> list[SignalInfo]:
         SignalInfo("delta", "actuator", "delta", tuple(f"delta{i}" for i in j), tu, "delta = tau - u (1.2)"),
         SignalInfo("nn_out", "nn", "output", tuple(f"nn{i}" for i in j), tu, "NN output W^T sigma (3.13)/(4.11)/(6.20)"),
         SignalInfo("nn_wnorm", "nn", "weight_norm", ("||W||_F",), "1", "Frobenius norm of W (2.2)"),
-        SignalInfo("nn_W", "nn", "weights", tuple(f"W[{i},{k}]" for i in range(p.nn.n_hidden + 1) for k in range(nj))
-                   [:nw], "1", "second-layer weights W, row-major [(L+1) x nj]"),
+        SignalInfo("nn_W", "nn", "weights", tuple(f"W[{i},{k}]" for i in range(p.nn.n_hidden + 1) for k in range(nj)),
+                   "1", "second-layer weights W, row-major [(L+1) x nj]"),
     ]
     if p.plant == "flexible":
         nwf = p.nnf.n_hidden + 1
