@@ -43,8 +43,7 @@ def test_arrays_are_checked_before_c(bad: str) -> None:
         w.V = np.zeros((3, 10))
         err = ValueError
     else:
-        w.V = np.asfortranarray(np.zeros((4, 10)))
-        w.V = np.zeros((10, 4)).T
+        w.V = np.asfortranarray(np.zeros((4, 10)))  # F-ordered, not C-contiguous
         err = ValueError
     with pytest.raises(err, match="V"):
         CoreSim(p, w)

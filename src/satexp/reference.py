@@ -396,7 +396,7 @@ def output_brunovsky(p: Params, fl: FirstLayers, lay: Layout, s: Vec, ref: Vec, 
     held.tau = [tau]
     held.a = [p.nn.S * g * r if p.nn.on else 0.0]  # (3.18)
     held.c = p.nn.k * p.nn.S * abs(r) if (p.nn.on and p.nn.emod) else 0.0
-    out.update(xd=xd, e=e, r=[r], w=[wv], v=[v], u=[u], tau=[tau], delta=[tau - u], nn_out=[nn])
+    out.update(xd=xd, e=e, r=[r], w=[wv], v=[v], u=[u], tau=[tau], delta=[delta(u, p.actuator)], nn_out=[nn])
 
 
 def output_lagrange(p: Params, fl: FirstLayers, lay: Layout, s: Vec, ref: Vec, held: Held, out: Signals) -> None:
@@ -432,7 +432,7 @@ def output_lagrange(p: Params, fl: FirstLayers, lay: Layout, s: Vec, ref: Vec, h
     held.tau = tau
     held.a = [-p.nn.S * r[j] if p.nn.on else 0.0 for j in range(nj)]  # (4.15) / (6.23)
     held.c = p.nn.k * p.nn.S * nr if (p.nn.on and p.nn.emod) else 0.0
-    out.update(xd=xd, e=e + ed, r=r, w=wv, v=v, u=u, tau=tau, delta=[tau[j] - u[j] for j in range(nj)], nn_out=nn)
+    out.update(xd=xd, e=e + ed, r=r, w=wv, v=v, u=u, tau=tau, delta=[delta(u[j], p.actuator) for j in range(nj)], nn_out=nn)
 
 
 def fast_output(p: Params, fl: FirstLayers, lay: Layout, s: Vec, uF_prev: float, held: Held,
@@ -460,7 +460,7 @@ def fast_output(p: Params, fl: FirstLayers, lay: Layout, s: Vec, uF_prev: float,
     held.aF = p.nnf.S * dot(err, p.BF) / p.eps if p.nnf.on else 0.0  # (6.35)
     held.cF = p.nnf.k * p.nnf.S * norm(err) / p.eps if (p.nnf.on and p.nnf.emod) else 0.0
     out.update(zeta=list(zeta), zeta_hat=list(zh), zeta_tilde=zt, xi_bar=xb, qf=qf, qf_dot=qf_dot,
-               w_F=wF, v_F=vF, u_F=uF, tau_F=tauF, delta_F=tauF - uF, nnf_out=nnf,
+               w_F=wF, v_F=vF, u_F=uF, tau_F=tauF, delta_F=delta(uF, p.actuator), nnf_out=nnf,
                nnf_wnorm=norm(WF), nnf_W=list(WF))
 
 
