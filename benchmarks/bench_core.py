@@ -21,10 +21,11 @@ import numpy as np
 
 sys.path.insert(0, str(Path(__file__).resolve().parents[1] / "src"))
 
-from satexp import params  # noqa: E402
-from satexp.engine import CoreSim, ffi, lib, simulate  # noqa: E402
-from satexp.trajectory import reference_rows, sample_times  # noqa: E402
-from satexp.weights import weights_for  # noqa: E402
+from satexp.core import params  # noqa: E402
+from satexp.engines import simulate  # noqa: E402
+from satexp.engines.cbinding import CoreSim, ffi, lib  # noqa: E402
+from satexp.core.trajectory import reference_rows, sample_times  # noqa: E402
+from satexp.core.weights import weights_for  # noqa: E402
 
 
 def median_time(fn: Callable[[], object], repeat: int) -> float:

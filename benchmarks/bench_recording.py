@@ -3,9 +3,9 @@
 In one process (rerun already imported, so its ~0.3 s import is not counted),
 REPEAT times each, interleaved:
 
-* ``runner.run(req, record=False)`` -- compute every case, write
+* ``runs.run(req, record=False)`` -- compute every case, write
   signals.npz, weights, metrics, env, the registry row;
-* ``runner.run(req, record=True)``  -- the same plus ``<run>.rrd``;
+* ``runs.run(req, record=True)``  -- the same plus ``<run>.rrd``;
 
 and prints the medians, the ratio and the overhead against the goal (< 25 %),
 plus ``record_run`` alone.  Then, for every experiment, the ``.rrd`` size
@@ -34,42 +34,42 @@ sys.path.insert(0, str(ROOT / "src"))
 
 import numpy as np
 
-from satexp import runner
+from satexp import experiments, runs
 
 TIME_GOAL = 0.25
 SIZE_GOAL = 1.0
 
 
-def raw_bytes(out: runner.RunOutput) -> int:
+def raw_bytes(out: runs.RunOutput) -> int:
     """float64 bytes of every signal array and t of every case."""
     return sum(o.result.t.nbytes + sum(np.asarray(a).nbytes for a in o.result.signals.values())
                for o in out.cases.values())
 
 
-def pipelined_run(req: runner.RunRequest, runs_dir: Path) -> None:
-    """``runner.run(record=True)`` as it could be: each case goes to the recorder as
+def pipelined_run(req: runs.RunRequest, runs_dir: Path) -> None:
+    """``runs.run(record=True)`` as it could be: each case goes to the recorder as
     soon as it is computed, so Rerun encodes it while the next one is computed."""
-    from satexp import envinfo
-    from satexp.metrics import case_metrics
+    from satexp.runs import envinfo
+    from satexp.experiments.metrics import case_metrics
     from satexp.recording import RunRecorder
 
-    reg = runner.Registry(runs_dir)
+    reg = runs.Registry(runs_dir)
     started = envinfo.now_iso()
-    run_id, run_dir = runner.allocate(runs_dir, req.experiment, req.seed)
+    run_id, run_dir = runs.allocate(runs_dir, req.experiment, req.seed)
     reg.start(run_id, req.experiment, req.seed, req.engine, run_dir, started, list(req.cases),
               req.sets, req.spec_dict(), envinfo.git_info())
     t0 = time.perf_counter()
     with RunRecorder(run_dir / f"{run_id}.rrd", run_id, req.experiment, req.figures, params=req.cases) as rec:
         cases = {}
         for name, p in req.cases.items():
-            w, res = runner.simulate_case(p, req.seed, req.engine)
+            w, res = runs.simulate_case(p, req.seed, req.engine)
             rec.add_case(name, p, res)
-            cases[name] = runner.CaseOutput(name, p, w, res, case_metrics(p, res))
-        out = runner.RunOutput(cases, "ok", "")
-        doc = runner.store(run_dir, run_id, req, out, started, record=False)
+            cases[name] = runs.CaseOutput(name, p, w, res, case_metrics(p, res))
+        out = runs.RunOutput(cases, "ok", "")
+        doc = runs.store(run_dir, run_id, req, out, started, record=False)
         props = {"run_id": run_id, "seed": str(req.seed), "git_commit": envinfo.git_info().get("commit") or "",
                  "metrics": {c: o.metrics for c, o in out.cases.items()}}
-        rec.finish(props, runner.summary_markdown(run_id, req, out))
+        rec.finish(props, runs.summary_markdown(run_id, req, out))
     reg.finish(run_id, out.status, out.message, envinfo.now_iso(), time.perf_counter() - t0, doc)
 
 
@@ -83,27 +83,27 @@ def main(argv: list[str] | None = None) -> int:
 
     from satexp.recording import record_run
 
-    req = runner.make_request(runner.load_experiment(args.experiment))
+    req = runs.make_request(experiments.load_experiment(args.experiment))
     n_samples = {c: p.n_samples for c, p in req.cases.items()}
-    out = runner.compute(req)
+    out = runs.compute(req)
     ncols = sum(int(np.prod(np.asarray(a).shape[1:])) for a in next(iter(out.cases.values())).result.signals.values())
     print(f"{args.experiment}: {len(req.cases)} cases x {max(n_samples.values())} samples x {ncols} columns, "
           f"raw float64 {raw_bytes(out) / 1e6:.1f} MB")
 
     ok = True
     with tempfile.TemporaryDirectory() as tmp:
-        runs = Path(tmp) / "runs"
-        runner.run(req, runs, record=True)  # warm-up (page cache, first-call costs)
+        runs_dir = Path(tmp) / "runs"
+        runs.run(req, runs_dir, record=True)  # warm-up (page cache, first-call costs)
         t_off, t_on, t_rec, t_pipe = [], [], [], []
         for i in range(args.repeat):
             t0 = time.perf_counter()
-            runner.run(req, runs, record=False)
+            runs.run(req, runs_dir, record=False)
             t_off.append(time.perf_counter() - t0)
             t0 = time.perf_counter()
-            runner.run(req, runs, record=True)
+            runs.run(req, runs_dir, record=True)
             t_on.append(time.perf_counter() - t0)
             t0 = time.perf_counter()
-            pipelined_run(req, runs)
+            pipelined_run(req, runs_dir)
             t_pipe.append(time.perf_counter() - t0)
             cases = {c: (o.params, o.result) for c, o in out.cases.items()}
             t0 = time.perf_counter()
@@ -123,11 +123,11 @@ def main(argv: list[str] | None = None) -> int:
               f"adds {(pipe / off - 1) * 100:.0f} %")
 
         print("\n.rrd size against the raw float64 data it holds (goal <= 1):")
-        for name in runner.find_experiments():
-            r = runner.make_request(runner.load_experiment(name))
-            o = runner.compute(r)
+        for name in experiments.find_experiments():
+            r = runs.make_request(experiments.load_experiment(name))
+            o = runs.compute(r)
             path = Path(tmp) / f"{name}.rrd"
-            runner.record_to(path, f"size-{name}", r, o)
+            runs.record_to(path, f"size-{name}", r, o)
             raw, size = raw_bytes(o), os.path.getsize(path)
             ok &= size <= SIZE_GOAL * raw
             print(f"  {name:16s} rrd {size / 1e6:7.2f} MB  raw {raw / 1e6:7.2f} MB  ratio {size / raw:.3f}  "

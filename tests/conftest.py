@@ -13,8 +13,8 @@ ROOT = Path(__file__).resolve().parents[1]
 if str(ROOT / "src") not in sys.path:  # a checkout without `pip install -e .`
     sys.path.insert(0, str(ROOT / "src"))
 
-from satexp import engine  # noqa: E402
-from satexp.signals import SimResult  # noqa: E402
+from satexp import engines  # noqa: E402
+from satexp.core.result import SimResult  # noqa: E402
 
 # Under valgrind or the sanitizers the suite runs on shorter horizons (set by
 # the Makefile targets); the C driver csrc/tests/sx_driver.c covers full ones.
@@ -28,7 +28,7 @@ def horizon(full: float) -> float:
 
 def require_core() -> None:
     """Fail (not skip) when the C binding has not been built."""
-    if not engine.available():
+    if not engines.available():
         pytest.fail("the C core is not built: run `make` first")
 
 

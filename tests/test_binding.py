@@ -6,10 +6,11 @@ import numpy as np
 import pytest
 from conftest import require_core
 
-from satexp import params
-from satexp.engine import CoreError, CoreSim, ffi, lib, simulate
-from satexp.trajectory import reference_rows
-from satexp.weights import weights_for
+from satexp.core import params
+from satexp.engines import simulate
+from satexp.engines.cbinding import CoreError, CoreSim, ffi, lib
+from satexp.core.trajectory import reference_rows
+from satexp.core.weights import weights_for
 
 
 def test_every_status_has_a_message() -> None:

@@ -156,9 +156,9 @@ def test_view_and_export_are_thin_wrappers(tmp_path: Path, monkeypatch: pytest.M
     assert calls[0][0].is_file()  # written from signals.npz, since the run had --no-record
     capsys.readouterr()
     try:
-        from satexp import export
+        from satexp.recording import export
     except ImportError:
-        pytest.skip("satexp.export not written yet")
+        pytest.skip("satexp.recording.export not written yet")
     seen: list[tuple[Path, str]] = []
     monkeypatch.setattr(export, "export_run", lambda d, fmt: seen.append((Path(d), fmt)) or [Path(d) / "x.csv"])
     assert cli.main(["export", "latest", "--format", "csv", *rd(tmp_path)]) == 0

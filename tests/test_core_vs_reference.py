@@ -7,10 +7,10 @@ import numpy as np
 import pytest
 from conftest import assert_signals_close, horizon, require_core
 
-from satexp import params
-from satexp.engine import simulate
-from satexp.runner import find_experiments, load_experiment
-from satexp.weights import weights_for
+from satexp.core import params
+from satexp.core.weights import weights_for
+from satexp.engines import simulate
+from satexp.experiments import find_experiments, load_experiment
 
 
 def _spec_cases() -> list[tuple[str, str]]:

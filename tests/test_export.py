@@ -13,9 +13,9 @@ from pathlib import Path
 import numpy as np
 import pytest
 
-from satexp.export import ExportError, export_run
-from satexp.params import defaults
-from satexp.signals import catalogue
+from satexp.recording.export import ExportError, export_run
+from satexp.core.params import defaults
+from satexp.core.signals import catalogue
 
 ROOT = Path(__file__).resolve().parents[1]
 
@@ -119,6 +119,6 @@ def test_errors_are_one_line(tmp_path, monkeypatch):
 
 def test_export_does_not_import_rerun(tmp_path):
     d, _ = make_run(tmp_path, n=3)
-    code = (f"import sys; from satexp.export import export_run; export_run({str(d)!r}, 'csv'); "
+    code = (f"import sys; from satexp.recording.export import export_run; export_run({str(d)!r}, 'csv'); "
             "assert 'rerun' not in sys.modules")
     subprocess.run([sys.executable, "-c", code], check=True, env={**os.environ, "PYTHONPATH": str(ROOT / "src")})

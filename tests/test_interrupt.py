@@ -8,7 +8,8 @@ from pathlib import Path
 import numpy as np
 import pytest
 
-from satexp import reference, runner
+from satexp import experiments, runs
+from satexp.engines import reference
 
 
 def test_interrupt_mid_case_keeps_partial_signals(tmp_path: Path, monkeypatch: pytest.MonkeyPatch) -> None:
@@ -22,9 +23,9 @@ def test_interrupt_mid_case_keeps_partial_signals(tmp_path: Path, monkeypatch: p
         return real(*a, **k)  # type: ignore[arg-type]
 
     monkeypatch.setattr(reference, "advance", advance)
-    spec = runner.load_experiment("pendulum")
-    req = runner.make_request(spec, seed=0, engine="python", overrides=[])
-    summary = runner.run(req, tmp_path, record=False)
+    spec = experiments.load_experiment("pendulum")
+    req = runs.make_request(spec, seed=0, engine="python", overrides=[])
+    summary = runs.run(req, tmp_path, record=False)
     assert summary.status == "interrupted"
     sig = np.load(summary.run_dir / "signals.npz")
     first = list(req.cases)[0]

@@ -7,9 +7,10 @@ import math
 import numpy as np
 import pytest
 
-from satexp.metrics import at_limit, case_metrics, jsonable
-from satexp.params import base
-from satexp.signals import SimResult, catalogue
+from satexp.experiments.metrics import at_limit, case_metrics, jsonable
+from satexp.core.params import base
+from satexp.core.result import SimResult
+from satexp.core.signals import catalogue
 
 
 def cols(a: np.ndarray) -> np.ndarray:

@@ -11,9 +11,10 @@ import pytest
 from conftest import horizon, require_core
 from scipy.integrate import solve_ivp
 
-from satexp import params, reference
-from satexp.engine import ffi, lib, simulate, to_c_params
-from satexp.weights import MsvcRand, weights_for
+from satexp.core import params
+from satexp.engines import reference, simulate
+from satexp.engines.cbinding import ffi, lib, to_c_params
+from satexp.core.weights import MsvcRand, weights_for
 
 # ------------------------------------------------------- pendulum vs solve_ivp
 

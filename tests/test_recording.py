@@ -16,16 +16,18 @@ from pathlib import Path
 import numpy as np
 import pytest
 
-from satexp.figures import Figure
-from satexp.params import Params, defaults, from_dict
-from satexp.signals import SimResult, catalogue
+from satexp.experiments import load_experiment
+from satexp.experiments.figures import Figure
+from satexp.core.params import Params, defaults, from_dict
+from satexp.core.result import SimResult
+from satexp.core.signals import catalogue
 
 rr = pytest.importorskip("rerun")
 pytestmark = pytest.mark.filterwarnings("error::rerun.error_utils.RerunWarning")
 
-from satexp import blueprint as bp
+from satexp.recording import blueprint as bp
 from satexp.recording import RecordingError, record_run, time_ns, view, viewer_command
-from satexp.rrdread import RrdReadError, read_rrd
+from satexp.recording.read import RrdReadError, read_rrd
 
 ROOT = Path(__file__).resolve().parents[1]
 
@@ -320,7 +322,7 @@ def test_viewer_command_and_missing_file(tmp_path):
 
 
 def test_no_record_paths_do_not_import_rerun():
-    code = ("import sys; import satexp.runner, satexp.cli, satexp.export, satexp.engine; "
+    code = ("import sys; import satexp.runs, satexp.cli, satexp.recording.export, satexp.engines; "
             "assert 'rerun' not in sys.modules, sorted(m for m in sys.modules if m.startswith('rerun'))")
     subprocess.run([sys.executable, "-c", code], check=True, cwd=ROOT,
                    env={**os.environ, "PYTHONPATH": str(ROOT / "src")})
@@ -330,23 +332,23 @@ def test_no_record_paths_do_not_import_rerun():
 def _engine_or_skip():
     try:
         from satexp import (
-            engine,  # noqa: F401
-            runner,
+            engines,  # noqa: F401
+            runs,
         )
     except (ImportError, OSError) as exc:  # pragma: no cover - engine not built
         pytest.skip(f"engine not available: {exc}")
-    return runner
+    return runs
 
 
 @pytest.mark.parametrize("experiment", ["pendulum", "flexible_sine"])
 def test_real_run_recording(tmp_path, experiment):
-    runner = _engine_or_skip()
-    req = runner.make_request(runner.load_experiment(experiment))
+    runs = _engine_or_skip()
+    req = runs.make_request(load_experiment(experiment))
     if experiment == "flexible_sine":
         req.cases = {c: p.replace(t_final=3.0) for c, p in req.cases.items()}
-    out = runner.compute(req)
+    out = runs.compute(req)
     path = tmp_path / "run.rrd"
-    runner.record_to(path, "real-run", req, out)
+    runs.record_to(path, "real-run", req, out)
     rrd = read_rrd(path)
     raw = 0
     for c, o in out.cases.items():

@@ -14,7 +14,7 @@ import pytest
 import satexp
 from satexp import cli
 from satexp.errors import SatexpError
-from satexp.registry import Registry, flatten_params, parse_where
+from satexp.runs.registry import Registry, flatten_params, parse_where
 
 SRC = Path(satexp.__file__).resolve().parents[1]
 

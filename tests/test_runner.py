@@ -2,6 +2,7 @@
 
 from __future__ import annotations
 
+import importlib
 import json
 import os
 import sqlite3
@@ -13,9 +14,9 @@ import numpy as np
 import pytest
 
 import satexp
-from satexp import cli, runner
-from satexp.params import from_dict
-from satexp.signals import catalogue
+from satexp import cli, experiments, runs
+from satexp.core.params import from_dict
+from satexp.core.signals import catalogue
 
 SRC = Path(satexp.__file__).resolve().parents[1]
 SHORT = ["--set", "t_final=0.5"]
@@ -92,7 +93,7 @@ def test_case_selection_and_appendix_seed(tmp_path: Path) -> None:
     d = only_run(tmp_path)
     spec = json.loads((d / "spec.json").read_text())
     assert list(spec["cases"]) == ["nn_appendix"] and spec["seed"] == "appendix"
-    from satexp.weights import draw_appendix
+    from satexp.core.weights import draw_appendix
 
     w = load_npz(d / "weights.npz")
     ref = draw_appendix(from_dict(spec["cases"]["nn_appendix"]["params"]))
@@ -131,7 +132,8 @@ def test_divergence_with_huge_gain_one_case(tmp_path: Path) -> None:
 
 def test_interrupt_between_cases(tmp_path: Path, monkeypatch: pytest.MonkeyPatch,
                                  capsys: pytest.CaptureFixture[str]) -> None:
-    real = runner.simulate_case
+    compute_mod = importlib.import_module("satexp.runs.compute")  # the module, not runs.compute (the function)
+    real = compute_mod.simulate_case
     calls: list[int] = []
 
     def flaky(p, seed, engine):  # type: ignore[no-untyped-def]
@@ -140,7 +142,7 @@ def test_interrupt_between_cases(tmp_path: Path, monkeypatch: pytest.MonkeyPatch
             raise KeyboardInterrupt
         return real(p, seed, engine)
 
-    monkeypatch.setattr(runner, "simulate_case", flaky)
+    monkeypatch.setattr(compute_mod, "simulate_case", flaky)
     rc = run_cli(tmp_path, "run", "pendulum", "--no-record", *SHORT)
     assert rc == 130
     d = only_run(tmp_path)
@@ -194,9 +196,9 @@ def test_same_seed_same_signals_in_two_processes(tmp_path: Path) -> None:
 
 
 def test_compute_is_pure(tmp_path: Path) -> None:
-    spec = runner.load_experiment("pendulum")
-    req = runner.make_request(spec, seed=3, sets=["t_final=0.3"])
-    o1, o2 = runner.compute(req), runner.compute(req)
+    spec = experiments.load_experiment("pendulum")
+    req = runs.make_request(spec, seed=3, sets=["t_final=0.3"])
+    o1, o2 = runs.compute(req), runs.compute(req)
     for c in req.cases:
         for k, v in o1.cases[c].result.signals.items():
             assert v.tobytes() == o2.cases[c].result.signals[k].tobytes()
@@ -205,7 +207,7 @@ def test_compute_is_pure(tmp_path: Path) -> None:
     import pickle
 
     req2 = pickle.loads(pickle.dumps(req))
-    assert runner.RunRequest.from_spec_dict(json.loads(json.dumps(req2.spec_dict()))).cases == req.cases
+    assert runs.RunRequest.from_spec_dict(json.loads(json.dumps(req2.spec_dict()))).cases == req.cases
 
 
 def test_seed_range_makes_one_run_per_seed(tmp_path: Path, capsys: pytest.CaptureFixture[str]) -> None:
@@ -224,7 +226,7 @@ def test_recording_written_and_shown(tmp_path: Path, capsys: pytest.CaptureFixtu
     d = only_run(tmp_path)
     rrd = d / f"{d.name}.rrd"
     assert rrd.is_file() and rrd.stat().st_size > 0
-    from satexp.rrdread import read_rrd
+    from satexp.recording.read import read_rrd
 
     r = read_rrd(rrd)
     assert set(r.cases()) >= {"pd", "nn"}

@@ -10,9 +10,9 @@ from pathlib import Path
 import pytest
 
 from satexp.errors import SpecError
-from satexp.params import Params, base
-from satexp.runner import find_experiments
-from satexp.spec import check_params, load_spec, parse_override, parse_value
+from satexp.core.params import Params, base
+from satexp.experiments import find_experiments
+from satexp.experiments.spec import check_params, load_spec, parse_override, parse_value
 
 REPO = Path(__file__).resolve().parents[1]
 EXPERIMENTS = REPO / "experiments"
@@ -350,9 +350,9 @@ PERTURBATIONS = [
 @pytest.mark.parametrize("name", ["pendulum", "twolink", "flexible", "flexible_appendix"])
 def test_spec_checks_at_least_as_strict_as_the_core(name: str) -> None:
     """Whatever sx_params_check rejects, the spec check rejects first (with a one-line message)."""
-    from satexp import engine
+    from satexp.engines import cbinding
 
-    if not engine.available():
+    if not cbinding.available():
         pytest.skip("C core not built")
     for path, value in PERTURBATIONS:
         d = base(name).to_dict()
@@ -361,11 +361,11 @@ def test_spec_checks_at_least_as_strict_as_the_core(name: str) -> None:
         for k in parents:
             sub = sub[k]
         sub[leaf] = value
-        from satexp.params import from_dict
+        from satexp.core.params import from_dict
 
         p = from_dict(d)
         spec_errs = check_params(p)
         if spec_errs:
             continue  # rejected before the core sees it
-        code = engine.lib.sx_params_check(engine.to_c_params(p))
+        code = cbinding.lib.sx_params_check(cbinding.to_c_params(p))
         assert code == 0, f"{name}: {path}={value!r} passes the spec check but the core says {code}"

@@ -1,9 +1,11 @@
 """satexp: reproduce, check and extend Gao (2005), NN compensation of actuator saturation.
 
-Data path: spec (:mod:`satexp.spec`) -> :class:`~satexp.params.Params` ->
-weights from the seed (:mod:`satexp.weights`) -> engine (:mod:`satexp.engine`:
-C core, or :mod:`satexp.reference`: numpy) -> signals (:mod:`satexp.signals`)
--> metrics, recording and registry.
+Data path: spec (:mod:`satexp.experiments.spec`) -> :class:`~satexp.core.params.Params` ->
+weights from the seed (:mod:`satexp.core.weights`) -> engine (:mod:`satexp.engines`:
+C core through :mod:`satexp.engines.cbinding`, or :mod:`satexp.engines.reference`: numpy)
+-> signals (:mod:`satexp.core.signals`, :class:`~satexp.core.result.SimResult`)
+-> metrics (:mod:`satexp.experiments.metrics`), runs and registry (:mod:`satexp.runs`)
+and recording (:mod:`satexp.recording`).
 """
 
 __version__ = "0.1.0"

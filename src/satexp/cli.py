@@ -93,7 +93,7 @@ class _Progress:
         self.task = self.bar.add_task(self.label, total=self.total, completed=self.done)
 
     def on_case(self, case: str, phase: str, prefix: str = "") -> None:
-        """Progress callback of :func:`satexp.runner.compute`."""
+        """Progress callback of :func:`satexp.runs.compute.compute`."""
         if phase == "start":
             self.label = f"{prefix}case {case}"
         else:
@@ -112,8 +112,8 @@ class _Progress:
 # ---------------------------------------------------------------- commands
 def cmd_list(args: argparse.Namespace) -> int:
     """``satexp list``: experiments, their cases and the figures they reproduce."""
-    from .runner import find_experiments
-    from .spec import load_spec
+    from .experiments import find_experiments
+    from .experiments.spec import load_spec
 
     found = find_experiments()
     if not found:
@@ -145,18 +145,19 @@ def _case_line(case: str, m: dict[str, Any], status: str) -> str:
 
 def cmd_run(args: argparse.Namespace) -> int:
     """``satexp run``: run every (or the chosen) case of an experiment, one run per seed."""
-    from . import runner
-    from .spec import parse_override
+    from . import runs
+    from .experiments import load_experiment
+    from .experiments.spec import parse_override
 
-    spec = runner.load_experiment(args.experiment)
+    spec = load_experiment(args.experiment)
     overrides = [parse_override(s) for s in args.set or []]
     if args.seeds is not None:
-        seeds: list[int | str] = list(runner.parse_seed_range(args.seeds))
+        seeds: list[int | str] = list(runs.parse_seed_range(args.seeds))
     elif args.seed is not None:
-        seeds = [runner.parse_seed(args.seed)]
+        seeds = [runs.parse_seed(args.seed)]
     else:
         seeds = [spec.meta.seed]
-    req0 = runner.make_request(spec, seeds[0], args.engine, args.case or None, args.set, overrides)
+    req0 = runs.make_request(spec, seeds[0], args.engine, args.case or None, args.set, overrides)
     runs_dir = Path(args.runs_dir)
     prog = _Progress(len(seeds) * len(req0.cases), eager=args.engine == "python" or len(seeds) > 1)
     worst = EXIT_OK
@@ -164,7 +165,7 @@ def cmd_run(args: argparse.Namespace) -> int:
         for seed in seeds:
             req = dataclasses.replace(req0, seed=seed)
             prefix = f"{req.experiment} seed {seed}: " if len(seeds) > 1 else f"{req.experiment}: "
-            s = runner.run(req, runs_dir, record=not args.no_record, argv=["satexp", *args.argv],
+            s = runs.run(req, runs_dir, record=not args.no_record, argv=["satexp", *args.argv],
                            on_case=functools.partial(prog.on_case, prefix=prefix))
             if len(seeds) == 1:
                 prog.close()
@@ -185,7 +186,7 @@ def cmd_run(args: argparse.Namespace) -> int:
 
 
 def _registry(args: argparse.Namespace) -> Any:
-    from .registry import FILENAME, Registry
+    from .runs.registry import FILENAME, Registry
 
     runs_dir = Path(args.runs_dir)
     if not (runs_dir / FILENAME).is_file():
@@ -195,7 +196,7 @@ def _registry(args: argparse.Namespace) -> Any:
 
 def cmd_runs(args: argparse.Namespace) -> int:
     """``satexp runs``: table of past runs, filtered by ``--where``."""
-    from .registry import parse_where
+    from .runs.registry import parse_where
 
     conds = [parse_where(w) for w in args.where or []]
     reg = _registry(args)
@@ -203,7 +204,7 @@ def cmd_runs(args: argparse.Namespace) -> int:
         print(f"no runs in {args.runs_dir} (no registry.sqlite)")
         return EXIT_OK
     if args.experiment:
-        from .runner import find_experiments
+        from .experiments import find_experiments
 
         known = find_experiments()
         if args.experiment not in known and not reg.query(args.experiment, limit=1):
@@ -248,7 +249,7 @@ def cmd_runs(args: argparse.Namespace) -> int:
 
 
 def _run_dir(args: argparse.Namespace, ref: str) -> Path:
-    from .runner import find_run
+    from .runs.store import find_run
 
     return find_run(Path(args.runs_dir), ref)
 
@@ -268,8 +269,8 @@ def cmd_show(args: argparse.Namespace) -> int:
     """``satexp show``: spec, metrics, environment, files and the recording of one run."""
     from rich.table import Table
 
-    from .params import defaults
-    from .runner import ENV_FILE, METRICS_FILE, SPEC_FILE, read_json
+    from .core.params import defaults
+    from .runs.store import ENV_FILE, METRICS_FILE, SPEC_FILE, read_json
 
     d = _run_dir(args, args.run)
     spec, mets, env = read_json(d / SPEC_FILE), read_json(d / METRICS_FILE), read_json(d / ENV_FILE)
@@ -329,7 +330,7 @@ def cmd_show(args: argparse.Namespace) -> int:
 
     rrd = d / f"{d.name}.rrd"
     if rrd.is_file():
-        from .rrdread import read_rrd
+        from .recording.read import read_rrd
 
         try:
             r = read_rrd(rrd)
@@ -352,7 +353,7 @@ def cmd_compare(args: argparse.Namespace) -> int:
     """``satexp compare``: metrics (and differing parameters) of runs side by side."""
     from rich.table import Table
 
-    from .runner import METRICS_FILE, SPEC_FILE, read_json
+    from .runs.store import METRICS_FILE, SPEC_FILE, read_json
 
     if len(args.runs) < 2:
         raise SatexpError("compare needs at least two runs (see `satexp compare --help`)")
@@ -402,7 +403,8 @@ def cmd_compare(args: argparse.Namespace) -> int:
 
 def cmd_rerun(args: argparse.Namespace) -> int:
     """``satexp rerun``: same spec, seed and engine again; bit-for-bit check against signals.npz."""
-    from .runner import SPEC_FILE, read_json, rerun
+    from .runs.rerun import rerun
+    from .runs.store import SPEC_FILE, read_json
 
     d = _run_dir(args, args.run)
     spec = read_json(d / SPEC_FILE)
@@ -426,14 +428,14 @@ def cmd_rerun(args: argparse.Namespace) -> int:
 
 def cmd_view(args: argparse.Namespace) -> int:
     """``satexp view``: open the run's recording (writing it from signals.npz if absent)."""
-    from .runner import load_results, record_to
+    from .runs.store import load_results, record_to
 
     d = _run_dir(args, args.run)
     rrd = d / f"{d.name}.rrd"
     if not rrd.is_file():
         req, cases = load_results(d)
-        from .runner import CaseOutput, RunOutput
-        from .weights import weights_for
+        from .core.weights import weights_for
+        from .runs.compute import CaseOutput, RunOutput
 
         out = RunOutput({c: CaseOutput(c, p, weights_for(p, req.seed), r, {}) for c, (p, r) in cases.items()},
                         "ok", "")
@@ -452,7 +454,7 @@ def cmd_export(args: argparse.Namespace) -> int:
     """``satexp export``: signals of a run as CSV or Parquet."""
     d = _run_dir(args, args.run)
     try:
-        from .export import export_run
+        from .recording.export import export_run
     except ImportError as e:
         raise SatexpError(f"export is not available: {e}") from None
     try:
@@ -466,7 +468,7 @@ def cmd_export(args: argparse.Namespace) -> int:
 
 # ------------------------------------------------------------------ parser
 def _runs_dir_arg(p: argparse.ArgumentParser) -> None:
-    from .runner import runs_dir_default
+    from .runs.store import runs_dir_default
 
     p.add_argument("--runs-dir", default=str(runs_dir_default()), metavar="DIR",
                    help="directory of runs and registry.sqlite (default: $SATEXP_RUNS_DIR or ./runs)")

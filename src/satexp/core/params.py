@@ -2,8 +2,8 @@
 
 One :class:`Params` describes one case of one experiment completely: plant,
 actuator, tracking law, NN compensator(s), fast loop, initial conditions and
-horizon.  Both engines (the C core through :mod:`satexp.engine` and the numpy
-reference :mod:`satexp.reference`) take the same object, so a spec resolves to
+horizon.  Both engines (the C core through :mod:`satexp.engines.cbinding` and the numpy
+reference :mod:`satexp.engines.reference`) take the same object, so a spec resolves to
 exactly one thing that is simulated twice.
 
 Defaults are the numbers of the dissertation; every field names the equation

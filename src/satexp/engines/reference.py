@@ -29,10 +29,10 @@ from dataclasses import dataclass, field
 
 import numpy as np
 
-from .engine import divergence_message
-from .params import Actuator, Params
-from .signals import SimResult, catalogue
-from .weights import Weights
+from ..core.params import Actuator, Params
+from ..core.result import SimResult, divergence_message
+from ..core.signals import catalogue
+from ..core.weights import Weights
 
 Vec = list[float]
 
@@ -522,7 +522,7 @@ def simulate_reference(p: Params, w: Weights, ref: np.ndarray) -> SimResult:
     w : Weights
         The same arrays the C engine gets.
     ref : ndarray, shape (n, 3*nj)
-        Reference rows (:func:`satexp.trajectory.reference_rows`).
+        Reference rows (:func:`satexp.core.trajectory.reference_rows`).
 
     Returns
     -------

@@ -3,7 +3,7 @@
 Uses :class:`rerun.chunk.RrdReader` of rerun-sdk 0.41 (``rerun.dataframe`` no
 longer exists in 0.41): every chunk of the recording store is turned into an
 Arrow record batch and collected per entity.  The case entities ``/<case>``
-(struct component ``Signals:<case>``, see :mod:`satexp.blueprint`) are split
+(struct component ``Signals:<case>``, see :mod:`satexp.recording.blueprint`) are split
 back into one :class:`EntityData` per signal, keyed by the signal's address
 ``/<case>/<block>/<entity>``; plain :class:`rerun.Scalars` entities (the
 actuator limits) are returned as they are.  Used by the tests and by

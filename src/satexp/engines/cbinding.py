@@ -5,10 +5,7 @@ every array before a pointer reaches C (python-soundfile style), passes numpy
 buffers zero-copy with ``ffi.from_buffer``, and turns a C status code into a
 :class:`CoreError` carrying ``sx_strerror``'s message.
 
-:func:`simulate` is the one entry point both engines share::
-
-    result = simulate(params, weights, engine="c")       # C core
-    result = simulate(params, weights, engine="python")  # numpy reference
+The entry point both engines share is :func:`satexp.engines.simulate`.
 """
 
 from __future__ import annotations
@@ -17,15 +14,13 @@ from typing import Any
 
 import numpy as np
 
-from .params import LAW_CODE, PLANT_CODE, Params
-from .signals import SIGNAL_NAMES_BASE, SIGNAL_NAMES_FAST, SimResult, catalogue
-from .trajectory import reference_rows
-from .weights import Weights
-
-ENGINES = ("c", "python")
+from ..core.params import LAW_CODE, PLANT_CODE, Params
+from ..core.result import SimResult, divergence_message
+from ..core.signals import SIGNAL_NAMES_BASE, SIGNAL_NAMES_FAST, catalogue
+from ..core.weights import Weights
 
 try:  # the binding is built by `make`
-    from . import _sx  # type: ignore[attr-defined]
+    from .. import _sx  # type: ignore[attr-defined]
 
     ffi = _sx.ffi
     lib = _sx.lib
@@ -255,41 +250,3 @@ class CoreSim:
             wf["WF"] = np.frombuffer(ffi.buffer(lib.sx_sim_weights_F(self.sim), 8 * z.nwf)).reshape(-1, 1).copy()
         return SimResult(t=tcol[:k], signals=signals, status=status, message=message, engine="c",
                          weights_final=wf)
-
-
-def divergence_message(p: Params, n_done: int, state: np.ndarray) -> str:
-    """One line: when the run diverged and the plant state at that moment."""
-    t = n_done * p.dt
-    x = np.array2string(state[: p.nx], precision=4, separator=", ")
-    extra = ""
-    if p.plant == "flexible":
-        extra = ", zeta = " + np.array2string(state[p.nx : p.nx + 4], precision=4, separator=", ")
-    return f"diverged at t = {t:.3f} s (bound {p.bound:g}): x = {x}{extra}"
-
-
-def simulate(p: Params, w: Weights, engine: str = "c") -> SimResult:
-    """Simulate one closed loop over its whole horizon.
-
-    Parameters
-    ----------
-    p : Params
-        The case.
-    w : Weights
-        From :func:`satexp.weights.weights_for` -- the same arrays for both engines.
-    engine : {"c", "python"}
-        The C core or the numpy reference (:mod:`satexp.reference`).
-
-    Returns
-    -------
-    SimResult
-        Every signal of :func:`satexp.signals.catalogue`; on divergence the
-        samples computed so far, ``status="diverged"`` and a message.
-    """
-    ref = reference_rows(p)
-    if engine == "c":
-        return CoreSim(p, w).run(ref)
-    if engine == "python":
-        from .reference import simulate_reference
-
-        return simulate_reference(p, w, ref)
-    raise ValueError(f"unknown engine {engine!r}; expected one of {ENGINES}")

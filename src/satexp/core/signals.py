@@ -8,9 +8,7 @@ the Rerun recording: ``/<case>/<block>/<name>``.
 
 from __future__ import annotations
 
-from dataclasses import dataclass, field
-
-import numpy as np
+from dataclasses import dataclass
 
 from .params import Params
 
@@ -22,7 +20,7 @@ class SignalInfo:
     Attributes
     ----------
     name : str
-        Key in :attr:`SimResult.signals` and in the ``.npz`` file.
+        Key in :attr:`~satexp.core.result.SimResult.signals` and in the ``.npz`` file.
     block : str
         Block of the diagram: reference, plant, tracking, controller, actuator,
         nn, fast, fast_nn.
@@ -113,36 +111,3 @@ def catalogue(p: Params) -> list[SignalInfo]:
 SIGNAL_NAMES_BASE = ("x", "xd", "e", "r", "w", "v", "u", "tau", "delta", "nn_out", "nn_wnorm", "nn_W")
 SIGNAL_NAMES_FAST = ("zeta", "zeta_hat", "zeta_tilde", "xi_bar", "qf", "qf_dot", "w_F", "v_F", "u_F",
                      "tau_F", "delta_F", "nnf_out", "nnf_wnorm", "nnf_W")
-
-
-@dataclass
-class SimResult:
-    """Output of one engine run.
-
-    Attributes
-    ----------
-    t : ndarray, shape (n,)
-        Sample times k*dt of the samples computed (n <= planned samples).
-    signals : dict of str to ndarray
-        Every signal of :func:`catalogue`, shape (n,) for width 1 else (n, width).
-    status : str
-        ``"ok"``, ``"diverged"``, or ``"interrupted"`` (python engine, Ctrl-C).
-    message : str
-        Empty, or what went wrong and when.
-    engine : str
-        ``"c"`` or ``"python"``.
-    weights_final : dict of str to ndarray
-        Final W (and WF).
-    """
-
-    t: np.ndarray
-    signals: dict[str, np.ndarray]
-    status: str = "ok"
-    message: str = ""
-    engine: str = "c"
-    weights_final: dict[str, np.ndarray] = field(default_factory=dict)
-
-    @property
-    def n(self) -> int:
-        """Number of samples computed."""
-        return int(self.t.shape[0])

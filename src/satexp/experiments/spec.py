@@ -14,8 +14,8 @@ Resolution of one case, later layers win::
     (root first)  ->  [case.<name>.params]  ->  --set KEY=VALUE  ->  --set case.<name>.KEY=VALUE
 
 The allowed keys and their types are *derived from the dataclasses*
-(:class:`~satexp.params.Params` and its nested tables for the parameters,
-:class:`ExperimentMeta`, :class:`CaseTable` and :class:`~satexp.figures.Figure`
+(:class:`~satexp.core.params.Params` and its nested tables for the parameters,
+:class:`ExperimentMeta`, :class:`CaseTable` and :class:`~satexp.experiments.figures.Figure`
 for the rest), so nothing is listed twice.  Every mistake raises a
 :class:`~satexp.errors.SpecError` whose message is one line naming the file (or
 ``--set``), the key and what was expected.
@@ -33,10 +33,10 @@ from dataclasses import dataclass, field
 from pathlib import Path
 from typing import Any
 
-from .errors import SpecError
+from ..core.params import BASES, LAWS, PLANTS, Params, base, from_dict
+from ..core.signals import catalogue
+from ..errors import SpecError
 from .figures import Figure
-from .params import BASES, LAWS, PLANTS, Params, base, from_dict
-from .signals import catalogue
 
 # Choices of the string-valued parameters (the dataclass gives the type only).
 REFERENCE_KINDS = ("sine", "bangbang")
@@ -63,7 +63,7 @@ class ExperimentMeta:
     section : str
         Where in the dissertation, e.g. ``"Sec. 3.5"``.
     base : str
-        Default base parameter set of the cases (:data:`satexp.params.BASES`).
+        Default base parameter set of the cases (:data:`satexp.core.params.BASES`).
     description : str
         What the experiment shows.
     assumptions : list of str

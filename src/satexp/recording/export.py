@@ -24,8 +24,8 @@ from typing import Any
 
 import numpy as np
 
-from .params import from_dict
-from .signals import SignalInfo, catalogue
+from ..core.params import from_dict
+from ..core.signals import SignalInfo, catalogue
 
 SIGNALS_FILE = "signals.npz"
 SPEC_FILE = "spec.json"

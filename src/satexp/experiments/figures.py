@@ -22,7 +22,7 @@ class Figure:
     cases : list of str
         Cases drawn (overlaid) in the panel, e.g. ``["pd", "nn"]``.
     signals : list of str
-        Signal names (keys of :func:`satexp.signals.catalogue`), e.g. ``["e"]``.
+        Signal names (keys of :func:`satexp.core.signals.catalogue`), e.g. ``["e"]``.
     components : list of int, optional
         Columns of each signal to show; empty = all.
     limits : bool

@@ -24,7 +24,7 @@ from dataclasses import dataclass
 from pathlib import Path
 from typing import Any
 
-from .errors import SatexpError
+from ..errors import SatexpError
 
 FILENAME = "registry.sqlite"
 BUSY_TIMEOUT_MS = 60_000

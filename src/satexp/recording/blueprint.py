@@ -1,6 +1,6 @@
 """Entity layout and default Rerun blueprint of a satexp recording.
 
-Layout (shared with :mod:`satexp.recording` and :mod:`satexp.rrdread`)
+Layout (shared with :mod:`satexp.recording` and :mod:`satexp.recording.read`)
 ---------------------------------------------------------------------
 One entity per case, ``/<case>``, holding one component ``Signals:<case>``
 whose value at each ``sim_time`` sample is a struct that mirrors the block
@@ -26,7 +26,7 @@ views below pick single signals out with component mappings and selectors
 Blueprint
 ---------
 * tab **<experiment>: figures**: one time-series view per
-  :class:`~satexp.figures.Figure`, titled with the figure title, overlaying
+  :class:`~satexp.experiments.figures.Figure`, titled with the figure title, overlaying
   every case it names (legend ``"<case>: <label> [unit]"``), desired
   trajectories in black/grey, the actuator limits as grey lines where asked;
   the run summary (markdown) beside them;
@@ -47,8 +47,8 @@ import rerun as rr
 import rerun.blueprint as rrb
 from rerun.blueprint.encodings import ComponentSourceKind, VisualizerComponentMapping
 
-from .figures import Figure
-from .signals import SignalInfo
+from ..core.signals import SignalInfo
+from ..experiments.figures import Figure
 
 TIMELINE = "sim_time"
 """Name of the (duration) timeline every signal is logged on: simulated time."""

@@ -32,8 +32,8 @@ def _run(cmd: list[str], cwd: Path | None = None) -> str | None:
 
 
 def source_root() -> Path:
-    """Root of the checkout the package runs from (src/satexp/../..), or the working directory."""
-    root = Path(__file__).resolve().parents[2]
+    """Root of the checkout the package runs from (src/satexp/runs/../../..), or the working directory."""
+    root = Path(__file__).resolve().parents[3]
     return root if (root / ".git").exists() else Path.cwd()
 
 
@@ -80,7 +80,7 @@ def packages() -> dict[str, str | None]:
 
 def core_version() -> str | None:
     """Version string of the built C core, if loaded."""
-    mod = sys.modules.get("satexp.engine")
+    mod = sys.modules.get("satexp.engines.cbinding")
     lib = getattr(mod, "lib", None)
     if lib is None:
         return None
@@ -107,7 +107,7 @@ def collect(started: str, finished: str | None = None, status: str = "running",
     -------
     dict
     """
-    from . import __version__
+    from .. import __version__
 
     return {
         "satexp": __version__,

@@ -1,7 +1,7 @@
 """Metrics of one case of one run (every one defined in docs/metrics.md).
 
 All metrics are plain floats computed from the signals of a
-:class:`~satexp.signals.SimResult` (the samples computed, so a diverged run
+:class:`~satexp.core.result.SimResult` (the samples computed, so a diverged run
 gets the metrics up to the divergence).  Names are flat strings, so they can
 be queried in the registry (``satexp runs --where 'nn.e1_rms<0.05'``):
 
@@ -31,8 +31,9 @@ import math
 
 import numpy as np
 
-from .params import Actuator, Params
-from .signals import SimResult, catalogue
+from ..core.params import Actuator, Params
+from ..core.result import SimResult
+from ..core.signals import catalogue
 
 # |tau - limit| <= AT_LIMIT_RTOL * (tau_max - tau_min) counts as "at the limit".
 AT_LIMIT_RTOL = 1e-9

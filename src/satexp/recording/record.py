@@ -1,12 +1,12 @@
 """Write one run (all its cases) as one Rerun recording, and open it.
 
-Layout of the recording (rerun-sdk 0.41; details in :mod:`satexp.blueprint`):
+Layout of the recording (rerun-sdk 0.41; details in :mod:`satexp.recording.blueprint`):
 
 * application id ``satexp``, recording id = run id, recording name
   ``"<experiment> · <run id>"``;
 * timeline ``sim_time`` (a duration timeline: simulated time, stored as
   integer nanoseconds, ``round(t * 1e9)``);
-* every signal of :func:`satexp.signals.catalogue` of every case, sent
+* every signal of :func:`satexp.core.signals.catalogue` of every case, sent
   column-wise with ``rr.send_columns`` (never row by row) into the entity
   ``/<case>`` as the field ``.<block>.<entity>`` of the struct component
   ``Signals:<case>`` (float64, bit-exact; a vector signal is one field holding
@@ -20,10 +20,10 @@ Layout of the recording (rerun-sdk 0.41; details in :mod:`satexp.blueprint`):
   ``satexp`` (run id, experiment, cases and every scalar property given, e.g.
   seed and git commit; non-scalar ones as JSON), one group per dict-valued
   property (e.g. ``metrics``, flattened to dotted keys) and ``case.<case>``:
-  ``params`` (the case's resolved :class:`~satexp.params.Params` as JSON),
+  ``params`` (the case's resolved :class:`~satexp.core.params.Params` as JSON),
   ``status``, ``message``, ``engine``, ``samples`` and ``layout`` (signal ->
   address, labels, unit, as JSON);
-* the default blueprint of :mod:`satexp.blueprint` (one view per figure).
+* the default blueprint of :mod:`satexp.recording.blueprint` (one view per figure).
 
 Nothing else in satexp imports this module (nor rerun) unless a run records.
 """
@@ -46,10 +46,11 @@ import numpy as np
 import pyarrow as pa  # type: ignore[import-untyped]
 import rerun as rr
 
+from ..core.params import Params
+from ..core.result import SimResult
+from ..core.signals import SignalInfo, catalogue
+from ..experiments.figures import Figure
 from . import blueprint as bp
-from .figures import Figure
-from .params import Params
-from .signals import SignalInfo, SimResult, catalogue
 
 APPLICATION_ID = "satexp"
 
@@ -87,7 +88,7 @@ def case_column(case: str, infos: Sequence[SignalInfo], signals: Mapping[str, np
     """The ``Signals:<case>`` column of a case: one struct row per sample.
 
     The struct has one field per block, each a struct with one field per
-    signal (see :mod:`satexp.blueprint`); the arrays are not copied.
+    signal (see :mod:`satexp.recording.blueprint`); the arrays are not copied.
 
     Parameters
     ----------

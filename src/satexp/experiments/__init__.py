@@ -1,0 +1,71 @@
+"""Experiments: the TOML specs, their figures and the metrics of a run.
+
+* :mod:`~satexp.experiments.spec` -- load and validate ``<name>.toml``, resolve its cases;
+* :mod:`~satexp.experiments.figures` -- the figures a spec asks for;
+* :mod:`~satexp.experiments.metrics` -- the metrics of one case.
+
+Discovery (this module): experiments are found in ``$SATEXP_EXPERIMENTS`` (an
+``os.pathsep``-separated list of directories, searched first), then in the
+checkout's ``experiments/`` (``src/satexp/experiments/../../../experiments``),
+then in package data (``satexp/experiments``).
+"""
+
+from __future__ import annotations
+
+import os
+from pathlib import Path
+
+from ..errors import SatexpError
+from .spec import ExperimentSpec, load_spec
+
+ENV_EXPERIMENTS = "SATEXP_EXPERIMENTS"
+
+
+def experiment_dirs() -> list[Path]:
+    """Directories searched for ``<name>.toml``, in order.
+
+    Returns
+    -------
+    list of Path
+        ``$SATEXP_EXPERIMENTS`` entries, the checkout's ``experiments/``, the
+        package's ``experiments/`` (those that exist).
+    """
+    dirs: list[Path] = []
+    env = os.environ.get(ENV_EXPERIMENTS, "")
+    dirs += [Path(d) for d in env.split(os.pathsep) if d]
+    here = Path(__file__).resolve().parent  # src/satexp/experiments (also the package data folder)
+    dirs += [here.parents[2] / "experiments", here]
+    seen: list[Path] = []
+    for d in dirs:
+        if d.is_dir() and d.resolve() not in [s.resolve() for s in seen]:
+            seen.append(d)
+    return seen
+
+
+def find_experiments() -> dict[str, Path]:
+    """Every experiment name -> its spec file (earlier directories win)."""
+    out: dict[str, Path] = {}
+    for d in experiment_dirs():
+        for f in sorted(d.glob("*.toml")):
+            out.setdefault(f.stem, f)
+    return out
+
+
+def experiment_path(name: str) -> Path:
+    """The spec file of an experiment.
+
+    Raises
+    ------
+    SatexpError
+        Unknown experiment (the message lists the known ones).
+    """
+    found = find_experiments()
+    if name not in found:
+        known = ", ".join(found) or f"none (set ${ENV_EXPERIMENTS})"
+        raise SatexpError(f"unknown experiment {name!r} (known: {known})")
+    return found[name]
+
+
+def load_experiment(name: str) -> ExperimentSpec:
+    """Load and validate an experiment spec by name."""
+    return load_spec(experiment_path(name))

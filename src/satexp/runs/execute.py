@@ -1,0 +1,93 @@
+"""Executing a run: allocate, register, compute, store, register the outcome.
+
+:func:`run` is the orchestration; the calling process is the single writer
+of the registry.
+"""
+
+from __future__ import annotations
+
+import time
+from collections.abc import Callable
+from dataclasses import dataclass
+from pathlib import Path
+from typing import Any
+
+from ..errors import SatexpError
+from . import envinfo
+from .compute import RunOutput, compute
+from .registry import Registry
+from .request import RunRequest
+from .store import _finish_env, allocate, metrics_doc, store
+
+
+@dataclass
+class RunSummary:
+    """What :func:`run` returns (and the CLI prints)."""
+
+    run_id: str
+    run_dir: Path
+    status: str
+    message: str
+    metrics: dict[str, Any]
+    wall_s: float
+
+
+def run(req: RunRequest, runs_dir: Path, record: bool = True, argv: list[str] | None = None,
+        on_case: Callable[[str, str], None] | None = None) -> RunSummary:
+    """One run: allocate, register, compute, store, register the outcome.
+
+    Parameters
+    ----------
+    req : RunRequest
+    runs_dir : Path
+    record : bool
+        Write the ``.rrd`` recording.
+    argv : list of str, optional
+    on_case : callable, optional
+        Progress callback of :func:`compute`.
+
+    Returns
+    -------
+    RunSummary
+        Status ``ok``, ``diverged`` or ``interrupted``; a KeyboardInterrupt
+        while storing is re-raised after the registry row says
+        ``interrupted``.
+    """
+    t0 = time.perf_counter()
+    reg = Registry(runs_dir)
+    started = envinfo.now_iso()
+    run_id, run_dir = allocate(runs_dir, req.experiment, req.seed)
+    reg.start(run_id, req.experiment, req.seed, req.engine, run_dir, started, list(req.cases),
+              req.sets, req.spec_dict(), envinfo.git_info())
+    status, message, doc = "failed", "", {}
+    try:
+        try:
+            out = compute(req, on_case)
+        except SatexpError as e:
+            message = str(e)
+            store(run_dir, run_id, req, RunOutput({}, "failed", message), started, record=False, argv=argv)
+            raise
+        except KeyboardInterrupt:
+            status, message = "interrupted", "interrupted"
+            raise
+        except Exception as e:
+            message = f"{type(e).__name__}: {e}"
+            raise
+        status, message = out.status, out.message
+        doc = metrics_doc(run_id, req, out)
+        try:
+            store(run_dir, run_id, req, out, started, record=record, argv=argv)
+        except KeyboardInterrupt:
+            status = "interrupted"
+            message = (message + "; " if message else "") + "interrupted while writing the run"
+            raise
+        except Exception as e:
+            status = "failed"
+            message = (message + "; " if message else "") + f"writing the run failed: {e}"
+            raise
+    finally:
+        finished = envinfo.now_iso()
+        wall = time.perf_counter() - t0
+        _finish_env(run_dir, finished, status)
+        reg.finish(run_id, status, message, finished, wall, doc)
+    return RunSummary(run_id, run_dir, status, message, doc, wall)

@@ -1,0 +1,229 @@
+"""Storing runs: the run directory ``runs/<run-id>/`` and reading it back.
+
+:func:`store` writes ``spec.json``, ``weights.npz``, ``signals.npz``,
+``metrics.json``, ``env.json`` and (unless ``record=False``) ``<run-id>.rrd``
+(through :mod:`satexp.recording`, imported only then: rerun is slow to
+import).  :func:`find_run`, :func:`load_signals` and :func:`load_results`
+read a stored run back.
+"""
+
+from __future__ import annotations
+
+import json
+import os
+import time
+from pathlib import Path
+from typing import Any, cast
+
+import numpy as np
+
+from ..core.params import Params
+from ..core.result import SimResult
+from ..errors import RunNotFound, SatexpError
+from ..experiments.metrics import jsonable
+from . import envinfo
+from .compute import RunOutput
+from .request import RunRequest
+
+ENV_RUNS_DIR = "SATEXP_RUNS_DIR"
+SPEC_FILE = "spec.json"
+SIGNALS_FILE = "signals.npz"
+WEIGHTS_FILE = "weights.npz"
+METRICS_FILE = "metrics.json"
+ENV_FILE = "env.json"
+
+
+def new_run_id(experiment: str, seed: int | str) -> str:
+    """``<experiment>-s<seed>-<YYYYmmdd-HHMMSS>-<6 hex>`` (unique across processes)."""
+    stamp = time.strftime("%Y%m%d-%H%M%S")
+    return f"{experiment}-s{seed}-{stamp}-{os.urandom(3).hex()}"
+
+
+def allocate(runs_dir: Path, experiment: str, seed: int | str) -> tuple[str, Path]:
+    """Create a fresh run directory; returns (run_id, path)."""
+    runs_dir.mkdir(parents=True, exist_ok=True)
+    while True:
+        rid = new_run_id(experiment, seed)
+        d = runs_dir / rid
+        try:
+            d.mkdir()
+        except FileExistsError:  # pragma: no cover - 1 in 16M within one second
+            continue
+        return rid, d
+
+
+def metrics_doc(run_id: str, req: RunRequest, out: RunOutput) -> dict[str, Any]:
+    """The ``metrics.json`` document."""
+    return {
+        "run_id": run_id, "experiment": req.experiment, "seed": req.seed, "engine": req.engine,
+        "status": out.status, "message": out.message,
+        "cases": {c: {"status": o.result.status, "message": o.result.message,
+                      "description": req.descriptions.get(c, ""), "metrics": jsonable(o.metrics)}
+                  for c, o in out.cases.items()},
+        "missing_cases": [c for c in req.cases if c not in out.cases],
+    }
+
+
+def _write_json(path: Path, doc: Any) -> None:
+    tmp = path.with_suffix(path.suffix + ".tmp")
+    tmp.write_text(json.dumps(doc, indent=2, allow_nan=False) + "\n", encoding="utf-8")
+    tmp.replace(path)
+
+
+def summary_markdown(run_id: str, req: RunRequest, out: RunOutput) -> str:
+    """Markdown summary shown in the recording: what, which seed, the key metrics per case."""
+    lines = [f"# {req.meta.get('title', req.experiment)}", "",
+             (f"**{req.meta.get('section', '')}** -- run `{run_id}`, seed `{req.seed}`, engine `{req.engine}`, "
+              f"status **{out.status}**"), ""]
+    if req.meta.get("description"):
+        lines += [req.meta["description"], ""]
+    if out.message:
+        lines += [f"> {out.message}", ""]
+    keys = ["e1_rms", "e1_max", "e1_rms_half2", "sat_frac", "W_norm_final", "qf1_rms", "qf2_rms"]
+    present = [k for k in keys if any(k in o.metrics for o in out.cases.values())]
+    lines += ["| case | " + " | ".join(present) + " |", "|---|" + "---|" * len(present)]
+    for c, o in out.cases.items():
+        vals = [f"{o.metrics[k]:.4g}" if k in o.metrics else "" for k in present]
+        lines.append(f"| {c} | " + " | ".join(vals) + " |")
+    if req.meta.get("assumptions"):
+        lines += ["", "**Assumptions** (not stated in the text):", ""]
+        lines += [f"- {a}" for a in req.meta["assumptions"]]
+    if req.sets:
+        lines += ["", "Overrides: " + ", ".join(f"`--set {s}`" for s in req.sets)]
+    return "\n".join(lines) + "\n"
+
+
+def store(run_dir: Path, run_id: str, req: RunRequest, out: RunOutput, started: str,
+          record: bool = True, argv: list[str] | None = None) -> dict[str, Any]:
+    """Write the run directory.
+
+    Parameters
+    ----------
+    run_dir : Path
+    run_id : str
+    req : RunRequest
+    out : RunOutput
+    started : str
+        ISO start time.
+    record : bool
+        Also write ``<run-id>.rrd`` through :func:`satexp.recording.record_run`.
+    argv : list of str, optional
+
+    Returns
+    -------
+    dict
+        The metrics document.
+    """
+    spec = req.spec_dict()
+    spec["run_id"] = run_id
+    _write_json(run_dir / SPEC_FILE, spec)
+    warrs: dict[str, np.ndarray] = {"seed": np.array(str(req.seed))}
+    sarrs: dict[str, np.ndarray] = {}
+    for c, o in out.cases.items():
+        for k, a in o.weights.as_dict().items():
+            warrs[f"{c}/{k}"] = a
+        for k, a in o.result.weights_final.items():
+            warrs[f"{c}/{k}_final"] = np.asarray(a)
+        sarrs[f"{c}/t"] = o.result.t
+        for k, a in o.result.signals.items():
+            sarrs[f"{c}/{k}"] = a
+    np.savez(run_dir / WEIGHTS_FILE, **cast(dict[str, Any], warrs))
+    np.savez(run_dir / SIGNALS_FILE, **cast(dict[str, Any], sarrs))
+    doc = metrics_doc(run_id, req, out)
+    _write_json(run_dir / METRICS_FILE, doc)
+    _write_json(run_dir / ENV_FILE, envinfo.collect(started, None, out.status, argv))
+    if record and out.cases:
+        record_to(run_dir / f"{run_id}.rrd", run_id, req, out)
+    return doc
+
+
+def record_to(path: Path, run_id: str, req: RunRequest, out: RunOutput) -> None:
+    """Write the Rerun recording of a computed run (imports rerun: slow, so only here)."""
+    try:
+        from ..recording import record_run
+    except ImportError as e:
+        raise SatexpError(f"cannot record {path.name}: satexp.recording is not available ({e}); "
+                          "use --no-record") from None
+
+    props: dict[str, Any] = {"run_id": run_id, "experiment": req.experiment, "section": req.meta.get("section", ""),
+             "seed": str(req.seed), "engine": req.engine, "status": out.status,
+             "git_commit": envinfo.git_info().get("commit") or "", "sets": " ".join(req.sets)}
+    props["metrics"] = {c: jsonable(o.metrics) for c, o in out.cases.items()}
+    try:
+        record_run(path, run_id, req.experiment, {c: (o.params, o.result) for c, o in out.cases.items()},
+                   req.figures, props, summary_markdown(run_id, req, out))
+    except ValueError as e:  # satexp.recording.RecordingError
+        raise SatexpError(f"cannot record {path.name}: {e}") from None
+
+
+def _finish_env(run_dir: Path, finished: str, status: str) -> None:
+    p = run_dir / ENV_FILE
+    try:
+        env = json.loads(p.read_text(encoding="utf-8"))
+    except (OSError, ValueError):
+        return
+    env["finished"], env["status"] = finished, status
+    _write_json(p, env)
+
+
+def runs_dir_default() -> Path:
+    """``$SATEXP_RUNS_DIR`` or ``./runs``."""
+    return Path(os.environ.get(ENV_RUNS_DIR, "runs"))
+
+
+def find_run(runs_dir: Path, ref: str) -> Path:
+    """The directory of a run given its id, a unique id prefix, ``latest``, or a path.
+
+    Raises
+    ------
+    RunNotFound
+    """
+    p = Path(ref)
+    if (p / SPEC_FILE).is_file():
+        return p
+    if (runs_dir / ref / SPEC_FILE).is_file():
+        return runs_dir / ref
+    cands = sorted(d for d in runs_dir.glob("*") if (d / SPEC_FILE).is_file()) if runs_dir.is_dir() else []
+    if ref in ("latest", "last"):
+        if not cands:
+            raise RunNotFound(f"no runs in {runs_dir}")
+        return max(cands, key=lambda d: (d / SPEC_FILE).stat().st_mtime_ns)
+    hits = [d for d in cands if d.name.startswith(ref)]
+    if len(hits) == 1:
+        return hits[0]
+    if len(hits) > 1:
+        raise RunNotFound(f"run {ref!r} is ambiguous in {runs_dir}: {', '.join(h.name for h in hits[:5])}"
+                          + (", ..." if len(hits) > 5 else ""))
+    raise RunNotFound(f"no run {ref!r} in {runs_dir} (see `satexp runs --runs-dir {runs_dir}`)")
+
+
+def read_json(path: Path) -> dict[str, Any]:
+    """Load a JSON file of a run (``{}`` if absent)."""
+    try:
+        return json.loads(path.read_text(encoding="utf-8"))
+    except FileNotFoundError:
+        return {}
+
+
+def load_signals(run_dir: Path) -> dict[str, dict[str, np.ndarray]]:
+    """``signals.npz`` as ``{case: {"t": ..., signal: ...}}`` (numpy only)."""
+    out: dict[str, dict[str, np.ndarray]] = {}
+    with np.load(run_dir / SIGNALS_FILE, allow_pickle=False) as z:
+        for k in z.files:
+            c, _, s = k.partition("/")
+            out.setdefault(c, {})[s] = z[k]
+    return out
+
+
+def load_results(run_dir: Path) -> tuple[RunRequest, dict[str, tuple[Params, SimResult]]]:
+    """A stored run as (request, {case: (Params, SimResult)}) -- e.g. to record it later."""
+    req = RunRequest.from_spec_dict(read_json(run_dir / SPEC_FILE))
+    mets = read_json(run_dir / METRICS_FILE).get("cases", {})
+    sig = load_signals(run_dir)
+    cases = {}
+    for c, d in sig.items():
+        t = d.pop("t")
+        m = mets.get(c, {})
+        cases[c] = (req.cases[c], SimResult(t=t, signals=d, status=m.get("status", "ok"),
+                                            message=m.get("message", ""), engine=req.engine))
+    return req, cases
