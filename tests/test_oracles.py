@@ -8,6 +8,7 @@ import math
 
 import numpy as np
 import pytest
+import _book_access as book
 from conftest import horizon, require_core
 from scipy.integrate import solve_ivp
 
@@ -210,3 +211,108 @@ def test_closed_form_weight_step_equals_staged_rk4() -> None:
         k4 = f(0, W0 + h * k3)
         staged = W0 + h / 6 * (k1 + 2 * k2 + 2 * k3 + k4)
         np.testing.assert_allclose(np.array(list(W)), staged, rtol=1e-14, atol=1e-15)
+
+
+# ------------------------------------- the shipped specs' PD cases vs solve_ivp
+# Same sampled-data oracle as above, on the cases resolved from experiments/*.toml.
+# The law and the plant are written here from the text with the text's numbers
+# (not read from the spec), the command is held over each sample (zero-order
+# hold) and the plant is integrated over each sample by DOP853 at
+# rtol = atol = 1e-12.
+#
+# Tolerance on e (rad, rad/s): 1e-8.  Both sides integrate the same sampled-data
+# system; the core's RK4 at h = 1e-3 has a local error of order h^5 x^(5) ~ 1e-15
+# and each solve_ivp call is good to ~1e-12, so over N <= 5000 samples of a loop
+# that does not amplify errors the difference stays below N * 1e-12 = 5e-9
+# (observed: ~3e-13 on the pendulum, ~3e-11 on the two-link arm).  On tau the
+# same bound passes through the law's gain: |d tau| <= Kv (|d e'| + Lambda |d e|).
+TOL_E = 1e-8
+
+
+def test_shipped_pendulum_pd_matches_solve_ivp() -> None:
+    """experiments/pendulum.toml case pd: (3.30), (3.9) with f^ = f, v = 0, K_v = 10,
+    K = [2, 1] (Sec. 3.5), sat (3.31)."""
+    require_core()
+    p = book.resolve_cases("pendulum")["pd"]
+    book.put(p, "t_final", horizon(5.0))
+    res = book.simulate(p, book.weights_for(p, book.spec_seed("pendulum")), engine="c")
+    assert res.status == "ok", res.message
+    dt, n = 0.001, res.n  # Sec. 3.5
+    assert n == round(horizon(5.0) / dt) + 1
+
+    def f(x: np.ndarray) -> float:
+        return -5.0 * x[0] ** 3 - 2.0 * x[1]  # (3.30)
+
+    def plant(_t: float, x: np.ndarray, tau: float) -> list[float]:
+        return [x[1], f(x) + 1.0 * tau]  # (3.30), g = 1
+
+    x = np.array([0.0, 0.0])  # Sec. 3.5: initial conditions [0, 0]^T
+    e_ref, tau_ref = np.empty((n, 2)), np.empty(n)
+    for k in range(n):
+        t = k * dt
+        xd = np.array([math.sin(t), math.cos(t)])  # Sec. 3.5
+        e = x - xd  # (3.3)
+        r = 2.0 * e[0] + 1.0 * e[1]  # (3.4), K = [2, 1]
+        Yd = -(-math.sin(t)) + 2.0 * e[1]  # (3.5): -y_d'' + k1 e2
+        w = (-f(x) - Yd + 0.0 - 10.0 * r) / 1.0  # (3.9), f^ = f, v = 0, K_v = 10, g = 1
+        tau = min(max(1.0 * w, -5.0), 5.0)  # u = w (no compensator), sat (1.1), (3.31)
+        e_ref[k], tau_ref[k] = e, tau
+        if k + 1 < n:
+            x = solve_ivp(plant, (t, t + dt), x, args=(tau,), method="DOP853", rtol=1e-12, atol=1e-12).y[:, -1]
+    de = np.max(np.abs(res.signals["e"] - e_ref))
+    assert de < TOL_E, f"pendulum pd: max |e_core - e_ivp| = {de:.3e}"
+    dtau = np.max(np.abs(res.signals["tau"] - tau_ref))
+    assert dtau < 10.0 * (1.0 + 2.0) * TOL_E, f"pendulum pd: max |tau_core - tau_ivp| = {dtau:.3e}"
+    assert np.max(np.abs(tau_ref)) == 5.0  # the loop does saturate
+
+
+def test_shipped_twolink_pd_matches_solve_ivp() -> None:
+    """experiments/twolink.toml case pd: the arm (4.1) with G = 0, point masses (docs/fidelity.md
+    'Two-link arm') and (4.25), disturbance (4.27); law (4.7) with f^ = 0, v = 0,
+    K_v = diag{500, 500}, Lambda = diag{10, 10} (Sec. 4.4), sat (4.26).  It saturates heavily."""
+    require_core()
+    p = book.resolve_cases("twolink")["pd"]
+    book.put(p, "t_final", horizon(5.0))
+    res = book.simulate(p, book.weights_for(p, book.spec_seed("twolink")), engine="c")
+    assert res.status == "ok", res.message
+    dt, n = 0.001, res.n  # Sec. 4.4
+    assert n == round(horizon(5.0) / dt) + 1
+    m1, m2, l1, l2 = 1.8, 2.0, 1.0, 1.0  # (4.25)
+
+    def M(q: np.ndarray) -> np.ndarray:
+        c2 = math.cos(q[1])
+        m12 = m2 * l2**2 + m2 * l1 * l2 * c2
+        return np.array([[(m1 + m2) * l1**2 + m2 * l2**2 + 2 * m2 * l1 * l2 * c2, m12], [m12, m2 * l2**2]])
+
+    def Vm(q: np.ndarray, qd: np.ndarray) -> np.ndarray:
+        s = m2 * l1 * l2 * math.sin(q[1])
+        return s * np.array([[-qd[1], -(qd[0] + qd[1])], [qd[0], 0.0]])
+
+    def plant(t: float, x: np.ndarray, tau: np.ndarray) -> np.ndarray:
+        q, qd = x[:2], x[2:]
+        tau_d = np.array([2.0 * math.sin(t), 2.0 * math.cos(t)])  # (4.27)
+        return np.concatenate((qd, np.linalg.solve(M(q), tau - Vm(q, qd) @ qd - tau_d)))  # (4.1), G = 0
+
+    x = np.zeros(4)  # Sec. 4.4: initially at rest, q1 = q2 = 0
+    e_ref, tau_ref = np.empty((n, 4)), np.empty((n, 2))
+    for k in range(n):
+        t = k * dt
+        q_d = np.array([math.sin(t), math.cos(t)])  # Sec. 4.4
+        qd_d = np.array([math.cos(t), -math.sin(t)])
+        e, ed = q_d - x[:2], qd_d - x[2:]  # (4.2)
+        r = ed + 10.0 * e  # (4.3), Lambda = diag{10, 10}
+        w = 0.0 - 0.0 + 500.0 * r  # (4.7), f^ = 0, v = 0, K_v = diag{500, 500}
+        tau = np.clip(1.0 * w, -10.0, 10.0)  # u = w (no compensator), sat (1.1), (4.26)
+        e_ref[k], tau_ref[k] = np.concatenate((e, ed)), tau
+        if k + 1 < n:
+            x = solve_ivp(plant, (t, t + dt), x, args=(tau,), method="DOP853", rtol=1e-12, atol=1e-12).y[:, -1]
+    de = np.max(np.abs(res.signals["e"] - e_ref), axis=0)
+    assert np.all(de < TOL_E), f"twolink pd: max |e_core - e_ivp| per component = {de}"
+    dtau = np.max(np.abs(res.signals["tau"] - tau_ref))
+    assert dtau < 500.0 * (1.0 + 10.0) * TOL_E, f"twolink pd: max |tau_core - tau_ivp| = {dtau:.3e}"
+    rms_core = np.sqrt(np.mean(res.signals["e"][:, :2] ** 2, axis=0))
+    rms_ivp = np.sqrt(np.mean(e_ref[:, :2] ** 2, axis=0))
+    assert np.all(np.abs(rms_core - rms_ivp) < 1e-4), (rms_core, rms_ivp)
+    at_limit = np.mean(np.abs(tau_ref) == 10.0, axis=0)
+    assert at_limit[0] > 0.9 and at_limit[1] > 0.0, f"expected heavy saturation, fraction at the limit {at_limit}"
+

@@ -1,0 +1,246 @@
+"""The one place where the book-fidelity tests touch satexp.
+
+Tests in test_book_numbers.py, test_weight_draws.py, test_tuning_laws.py and
+the shipped-spec oracles of test_oracles.py import satexp ONLY through this
+module, and read Params fields ONLY through :func:`get` / :func:`put`:
+
+* a module move (satexp.params -> satexp.core.params, ...) is fixed in the
+  ``_import`` calls below (the new path is tried first, then the old one);
+* a re-nesting of the Params fields (``p.Kv`` -> ``p.controller.Kv``) is fixed
+  in the :data:`FIELD` table: stable semantic name -> today's attribute path
+  (dotted for nested dataclasses).
+"""
+
+from __future__ import annotations
+
+import dataclasses
+import importlib
+import sys
+from pathlib import Path
+from types import ModuleType
+from typing import Any
+
+import numpy as np
+import pytest
+
+ROOT = Path(__file__).resolve().parents[1]
+if str(ROOT / "src") not in sys.path:  # a checkout without `pip install -e .`
+    sys.path.insert(0, str(ROOT / "src"))
+
+
+def _import(*names: str) -> ModuleType:
+    """The first of ``names`` that imports (new layout first, then the old one)."""
+    errors = []
+    for name in names:
+        try:
+            return importlib.import_module(name)
+        except ImportError as exc:
+            errors.append(f"{name}: {exc}")
+    raise ImportError("none of these satexp modules imports: " + "; ".join(errors))
+
+
+def _attr(name: str, *modules: str) -> Any:
+    """Attribute ``name`` of the first module of ``modules`` that imports and has it."""
+    errors = []
+    for m in modules:
+        try:
+            mod = importlib.import_module(m)
+        except ImportError as exc:
+            errors.append(f"{m}: {exc}")
+            continue
+        if hasattr(mod, name):
+            return getattr(mod, name)
+        errors.append(f"{m} has no {name!r}")
+    raise ImportError(f"{name} not found: " + "; ".join(errors))
+
+
+params_mod = _import("satexp.core.params", "satexp.params")
+spec_mod = _import("satexp.experiments.spec", "satexp.spec")
+weights_mod = _import("satexp.core.weights", "satexp.weights")
+reference_mod = _import("satexp.engines.reference", "satexp.reference")
+cbinding_mod = _import("satexp.engines.cbinding", "satexp.engine")
+
+Params = params_mod.Params
+load_spec = spec_mod.load_spec
+Weights = weights_mod.Weights
+draw = weights_mod.draw
+draw_appendix = weights_mod.draw_appendix
+weights_for = weights_mod.weights_for
+simulate = _attr("simulate", "satexp.engines", "satexp.engines.cbinding", "satexp.engine")
+engine_available = _attr("available", "satexp.engines", "satexp.engines.cbinding", "satexp.engine")
+
+
+def require_core() -> None:
+    """Fail (not skip) when the C binding has not been built."""
+    if not engine_available():
+        pytest.fail("the C core is not built: run `make` first")
+
+
+# ------------------------------------------------------------- Params fields
+# stable semantic name -> today's attribute path on Params.
+FIELD: dict[str, str] = {
+    # loop structure and sampling
+    "plant": "plant",
+    "law": "law",
+    "dt": "dt",
+    "t_final": "t_final",
+    "open_loop": "open_loop",
+    "bound": "bound",
+    # actuator (1.1)
+    "tau_max": "actuator.tau_max",
+    "tau_min": "actuator.tau_min",
+    "slope": "actuator.slope",
+    # desired trajectory
+    "ref_kind": "reference.kind",
+    "ref_amp": "reference.amp",
+    "ref_omega": "reference.omega",
+    "ref_phase": "reference.phase",
+    "ref_theta_f": "reference.theta_f",
+    "ref_T": "reference.T",
+    # pendulum (3.30)
+    "pend_a": "pend_a",
+    "pend_b": "pend_b",
+    "pend_g": "pend_g",
+    # two-link arm (4.25), (4.27)
+    "m1": "m1",
+    "m2": "m2",
+    "l1": "l1",
+    "l2": "l2",
+    "td_amp": "td_amp",
+    "td_omega": "td_omega",
+    # flexible link (Appendix A)
+    "flex_d": "flex_d",
+    "flex_g": "flex_g",
+    "eps": "eps",
+    "AF": "AF",
+    "BF": "BF",
+    "KffT_inv": "KffT_inv",
+    "Hff_inv": "Hff_inv",
+    "Vfr": "Vfr",
+    "Bf": "Bf",
+    # initial conditions
+    "x0": "x0",
+    "zeta0": "zeta0",
+    "zeta_hat0": "zeta_hat0",
+    "uF0": "uF0",
+    # tracking loop
+    "Kv": "Kv",
+    "lam": "lam",
+    "fhat": "fhat",
+    "robust": "robust",
+    "fM": "fM",
+    "tauM": "tauM",
+    # NN (NN_R)
+    "nn_on": "nn.on",
+    "nn_emod": "nn.emod",
+    "nn_L": "nn.n_hidden",
+    "nn_S": "nn.S",
+    "nn_k": "nn.k",
+    "nn_v_range": "nn.v_range",
+    "nn_v0_range": "nn.v0_range",
+    # fast loop and NN_F
+    "fast_on": "fast_on",
+    "KF": "KF",
+    "robust_F": "robust_F",
+    "epsM": "epsM",
+    "fast_err": "fast_err",
+    "nnf_on": "nnf.on",
+    "nnf_emod": "nnf.emod",
+    "nnf_L": "nnf.n_hidden",
+    "nnf_Gamma": "nnf.S",
+    "nnf_h": "nnf.k",
+    "nnf_v_range": "nnf.v_range",
+    "nnf_v0_range": "nnf.v0_range",
+}
+# derived sizes (read-only properties today)
+DERIVED: dict[str, str] = {
+    "nj": "nj",
+    "nx": "nx",
+    "nn_in": "nn_in",
+    "nnf_in": "nnf_in",
+    "n_samples": "n_samples",
+}
+
+
+def _path(name: str) -> str:
+    if name in FIELD:
+        return FIELD[name]
+    if name in DERIVED:
+        return DERIVED[name]
+    raise KeyError(f"no Params accessor named {name!r} in tests/_book_access.py FIELD/DERIVED")
+
+
+def get(p: Any, name: str) -> Any:
+    """Value of the Params field with semantic name ``name``."""
+    obj = p
+    for part in _path(name).split("."):
+        obj = getattr(obj, part)
+    return obj
+
+
+def put(p: Any, name: str, value: Any) -> None:
+    """Set the Params field with semantic name ``name`` (in place)."""
+    if name in DERIVED:
+        raise KeyError(f"{name!r} is derived, it cannot be set")
+    parts = _path(name).split(".")
+    obj = p
+    for part in parts[:-1]:
+        obj = getattr(obj, part)
+    setattr(obj, parts[-1], value)
+
+
+def leaf_paths(obj: Any = None, prefix: str = "") -> list[str]:
+    """Every leaf attribute path of Params (nested dataclasses walked)."""
+    if obj is None:
+        obj = Params()
+    out: list[str] = []
+    for f in dataclasses.fields(obj):
+        v = getattr(obj, f.name)
+        path = f"{prefix}{f.name}"
+        if dataclasses.is_dataclass(v):
+            out += leaf_paths(v, path + ".")
+        else:
+            out.append(path)
+    return out
+
+
+# ------------------------------------------------------------------ specs
+def specs_dir() -> Path:
+    """The folder of the shipped specs: the package's ``SPECS_DIR`` (package data,
+    satexp/experiments/specs) where it exists, else the checkout's experiments/."""
+    candidates = []
+    try:
+        d = getattr(importlib.import_module("satexp.experiments"), "SPECS_DIR", None)
+    except ImportError:
+        d = None
+    if d is not None:
+        candidates.append(Path(d))
+    candidates += [ROOT / "src" / "satexp" / "experiments" / "specs", ROOT / "experiments"]
+    for c in candidates:
+        if c.is_dir() and any(c.glob("*.toml")):
+            return c
+    raise FileNotFoundError(f"no shipped experiment specs in any of {[str(c) for c in candidates]}")
+
+
+def shipped_spec_paths() -> dict[str, Path]:
+    """name -> path of every shipped spec (never empty: a missing folder is an error, not a skip)."""
+    return {f.stem: f for f in sorted(specs_dir().glob("*.toml"))}
+
+
+def resolve_cases(name: str) -> dict[str, Any]:
+    """case name -> resolved Params of the shipped spec ``name``."""
+    return load_spec(shipped_spec_paths()[name]).resolve()
+
+
+def spec_seed(name: str) -> Any:
+    """The default seed of the shipped spec ``name`` ([experiment].seed)."""
+    return load_spec(shipped_spec_paths()[name]).meta.seed
+
+
+# ------------------------------------------------------------------ weights
+def with_initial_weights(w: Any, W0: np.ndarray, WF0: np.ndarray | None = None) -> Any:
+    """Copy of Weights ``w`` with the initial second layers replaced."""
+    kw = {"W0": np.ascontiguousarray(W0, dtype=np.float64)}
+    if WF0 is not None:
+        kw["WF0"] = np.ascontiguousarray(WF0, dtype=np.float64)
+    return dataclasses.replace(w, **kw)
