@@ -5,7 +5,7 @@
 #   make valgrind   C driver and test suite under valgrind
 PYTHON ?= python3
 CC ?= cc
-CSTD = -std=c99 -Wall -Wextra -Wpedantic -Werror
+CSTD = -std=c99 -Wall -Wextra -Wpedantic -Wswitch-enum -Werror
 CFLAGS ?= -O2
 # IEEE-754 as written: no FMA contraction, so the C core and the numpy
 # reference perform the same operations and agree bit for bit.

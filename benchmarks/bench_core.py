@@ -39,7 +39,7 @@ def median_time(fn: Callable[[], object], repeat: int) -> float:
 
 def flexible_nn() -> params.Params:
     p = params.defaults("flexible")
-    p.nn.on = p.nnf.on = p.robust_F = True
+    p.nn.on = p.nnf.on = p.fast.robust = True
     return p
 
 

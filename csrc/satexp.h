@@ -3,25 +3,28 @@
  *
  * A clean C99 port of the simulator of W. Gao, "Intelligent Control of
  * Nonlinear Systems with Actuator Saturation Using Neural Networks" (2005),
- * Appendix A, generalised to every plant of the dissertation:
+ * Appendix A, generalised to every plant of the dissertation and composed
+ * of blocks (Figs. 3.1, 4.1, 6.2):
  *
- *   SX_PLANT_PENDULUM  pendulum-type Brunovsky system (3.30), Ch. 3
- *   SX_PLANT_TWOLINK   planar two-link arm with disturbance (4.1),(4.27), Ch. 4
- *   SX_PLANT_FLEXIBLE  flexible link, slow rigid + fast flexible subsystems
- *                      (6.6)-(6.8) with the numbers of Appendix A, Ch. 6
+ *   reference row -> tracking law (3.9)/(4.7) -> NN compensator (3.11)/(4.10)
+ *   -> actuator (1.1),(1.2) -> plant;  fast loop (6.30) where the plant has
+ *   a fast subsystem (the flexible link, Ch. 6).
  *
- * Data path (one sample, the S-function stages of Ch. 5, Table 5.1):
- *   reference -> tracking law (3.9)/(4.7) -> NN compensator (3.11)/(4.10)
- *   -> actuator (1.1),(1.2) -> plant;  fast loop (6.30) for the flexible link.
- *   sx_sim_output()  = mdlOutputs:     compute every control from the current
- *                                      state and hold it (zero-order hold);
- *   sx_sim_advance() = mdlDerivatives: advance every continuous state (plant,
- *                                      estimator, NN weights) by one RK4 step.
+ * Each block kind is one value of a public enum (sx_plant_kind, sx_law_kind,
+ * sx_actuator_kind) with its parameters in a plain struct; the library looks
+ * up a private table of operations for it.  No callbacks cross this API.
+ *
+ * One sample is the S-function stages of Ch. 5 (Table 5.1):
+ *   sx_sim_output()  = mdlOutputs:     every control from the current state,
+ *                                      held (zero-order hold); idempotent;
+ *   sx_sim_advance() = mdlDerivatives: one RK4 step of every continuous state
+ *                                      (plant, controller, NN weights), then
+ *                                      the actuator's state is committed.
  *
  * Rules of the library:
  *   - no globals, no static mutable state;
  *   - no malloc anywhere: the caller owns every buffer (the sx_sim struct,
- *     the work buffer of sx_sim_work_len() doubles, the first-layer weights
+ *     the work buffer of sx_sizes.work_len doubles, the first-layer weights
  *     and every signal column);
  *   - every function that can fail returns an sx_status; sx_strerror() turns
  *     a code into a message;
@@ -30,6 +33,14 @@
  * Matrix storage is row-major throughout.  V is [n_in x L] so that the
  * hidden pre-activation is V^T x + v0 (2.6); W is [(L+1) x n_out], row 0
  * multiplying the bias entry sigma_0 = 1 (Ch. 2, Definition 3).
+ *
+ * Buffer lengths ("no malloc" contract), all from sx_sim_sizes():
+ *   work        work_len doubles   (sx_sim_init)
+ *   V, v0       [nn_in x L], [L]
+ *   VF, vF0     [nnf_in x LF], [LF] (only where nnf_in > 0)
+ *   W0, WF0     [nw], [nwf]         (sx_sim_reset; NULL = zero)
+ *   ref row     [nref] = [y_d (nj), y_d' (nj), y_d'' (nj)]
+ *   columns     see sx_signals
  */
 #ifndef SATEXP_H
 #define SATEXP_H
@@ -38,10 +49,11 @@
 extern "C" {
 #endif
 
-#define SX_VERSION "0.1.0"
+#define SX_VERSION "0.2.0"
 
 #define SX_MAX_J 2 /* joints / tracked outputs */
-#define SX_MAX_X 4 /* plant states (2 per joint) */
+#define SX_MAX_U 3 /* actuator channels (plant inputs) */
+#define SX_MAX_X 8 /* plant states */
 #define SX_NF 4    /* fast states zeta = [zeta1 (2), zeta2 (2)] (6.7) */
 
 /* ---------------------------------------------------------------- status */
@@ -51,9 +63,10 @@ typedef enum sx_status {
     SX_E_PARAM = 2,    /* a parameter is out of its domain */
     SX_E_SIZE = 3,     /* a buffer or dimension does not match */
     SX_E_PLANT = 4,    /* unknown plant kind */
-    SX_E_LAW = 5,      /* tracking law not available for this plant */
+    SX_E_LAW = 5,      /* tracking law unknown, or not available for this plant */
     SX_E_DIVERGED = 6, /* a state became NaN/Inf or left the bound */
-    SX_E_STATE = 7     /* call out of order (advance before output) */
+    SX_E_STATE = 7,    /* call out of order (advance before output) */
+    SX_E_ACTUATOR = 8  /* unknown actuator kind */
 } sx_status;
 
 /* Message for a status code; never NULL, static storage. */
@@ -67,7 +80,10 @@ void sx_mat_mul(const double *A, int m, int n, const double *B, int p, double *C
 void sx_mat_sub(const double *A, const double *B, int m, int n, double *C);   /* C = A - B */
 double sx_vec_dot(const double *a, const double *b, int n);
 double sx_vec_norm(const double *a, int n); /* Euclidean; Frobenius of a flattened matrix (2.2) */
-int sx_mat_inv2(const double *A, double *Ainv); /* 2x2 inverse; SX_E_PARAM if singular */
+/* Solve A x = b for a symmetric positive definite A [n x n] (a mass matrix)
+ * by Cholesky, A = L L^T.  A is overwritten by L (lower triangle), b by x.
+ * SX_E_PARAM when A is not positive definite. */
+int sx_chol_solve(int n, double *A, double *b);
 
 /* ---------------------------------------------------------------- RK4 */
 /* Right-hand side in the CVODE style: xdot = f(t, x); returns a status. */
@@ -76,16 +92,6 @@ typedef int (*sx_rhs)(double t, const double *x, double *xdot, void *user_data);
 /* One classical 4th-order Runge-Kutta step of size h on x[n], in place.
  * work: caller-owned, length 3*n doubles.  No malloc. */
 int sx_rk4_step(sx_rhs f, double t, double h, int n, double *x, double *work, void *user_data);
-
-/* ----------------------------------------------------------- actuator */
-typedef struct sx_actuator {
-    double tau_max; /* upper limit, (1.1) */
-    double tau_min; /* lower limit, (1.1); tau_min < tau_max, asymmetric allowed */
-    double slope;   /* m of (1.1), > 0 */
-} sx_actuator;
-
-double sx_act_sat(const sx_actuator *a, double u);   /* tau = sat(u), (1.1) */
-double sx_act_delta(const sx_actuator *a, double u); /* delta = tau - u, (1.2) */
 
 /* ------------------------------------------------------------ 2-layer NN */
 /* sigma = [1, s(V^T x + v0)] with the logistic s, (2.6) and Definition 3.
@@ -104,43 +110,43 @@ void sx_nn_wdot(const double *W, int L, int m, const double *sigma, const double
  * which is what is computed (about 10x fewer operations than four stages). */
 void sx_nn_rk4(double *W, int L, int m, const double *sigma, const double *a, double c, double h);
 
-/* --------------------------------------------------------------- params */
+/* ------------------------------------------------------------ block kinds */
 typedef enum sx_plant_kind {
-    SX_PLANT_PENDULUM = 1,
-    SX_PLANT_TWOLINK = 2,
-    SX_PLANT_FLEXIBLE = 3
+    SX_PLANT_PENDULUM = 1, /* pendulum-type Brunovsky system (3.30), Ch. 3 */
+    SX_PLANT_TWOLINK = 2,  /* planar two-link arm with disturbance (4.1), (4.25), (4.27), Ch. 4 */
+    SX_PLANT_FLEXIBLE = 3  /* flexible link, slow (6.6) + fast (6.7) subsystems, Appendix A, Ch. 6 */
 } sx_plant_kind;
 
 typedef enum sx_law_kind {
-    SX_LAW_BRUNOVSKY = 1, /* (3.3)-(3.5),(3.9),(3.11),(3.17),(3.18); e = x - xd */
-    SX_LAW_LAGRANGE = 2   /* (4.2),(4.3),(4.7),(4.10),(4.14),(4.15); e = qd - q */
+    SX_LAW_BRUNOVSKY = 1, /* (3.3)-(3.5),(3.9),(3.11),(3.17),(3.18); e = x - xd; needs the plant's affine model */
+    SX_LAW_LAGRANGE = 2   /* (4.2),(4.3),(4.7),(4.10),(4.14),(4.15); e = qd - q; needs its Lagrangian model */
 } sx_law_kind;
 
-typedef struct sx_nn_params {
-    int on;       /* feed the NN output forward and tune W; 0 = PD-only case */
-    int emod;     /* e-modification term on/off */
-    int n_in;     /* input layer size (fixed by the plant; checked) */
-    int n_hidden; /* L, hidden layer size >= 1 */
-    double S;     /* learning rate S (3.18)/(4.15)/(6.23), Gamma (6.35) */
-    double k;     /* e-modification gain k (3.18)/(4.15)/(6.23), h (6.35) */
-} sx_nn_params;
+typedef enum sx_actuator_kind {
+    SX_ACT_SATURATION = 1 /* (1.1): limits tau_min < tau_max, slope m */
+} sx_actuator_kind;
 
-typedef struct sx_params {
-    int plant; /* sx_plant_kind */
-    int law;   /* sx_law_kind */
-    double dt; /* sampling interval = RK4 step, Sec. 3.5 / Appendix A time_step */
-    sx_actuator act;
+typedef enum sx_fast_err_kind {
+    SX_FASTERR_ZETA = 0,      /* learning signal of (6.35): zeta (the text) */
+    SX_FASTERR_ZETA_TILDE = 1 /* zeta_tilde = zeta - zeta_hat (Appendix A) */
+} sx_fast_err_kind;
 
-    /* pendulum (3.30): x2dot = -a x1^3 - b x2 + g tau */
-    double pend_a, pend_b, pend_g;
-    /* two-link arm, Sec. 4.4 (4.25), point masses at the link ends */
+/* --------------------------------------------------------------- params */
+/* One struct per block; sx_params nests them.  The Python mirror
+ * (satexp.core.params) has the same names, and the binding fills this
+ * struct by walking its fields. */
+
+typedef struct sx_pendulum_params { /* (3.30): x2' = -a x1^3 - b x2 + g tau */
+    double a, b, g;
+} sx_pendulum_params;
+
+typedef struct sx_twolink_params {  /* Sec. 4.4 (4.25), point masses at the link ends */
     double m1, m2, l1, l2;
-    /* disturbance (4.27): tau_d = [amp0 sin(omega t), amp1 cos(omega t)] */
-    double td_amp[2], td_omega;
-    /* flexible link, slow subsystem (Appendix A flexibleR_dyn):
-     * qdd_r = -flex_d qd_r + flex_g tau */
-    double flex_d, flex_g;
-    /* fast subsystem (6.7) in epsilon-scaled coordinates */
+    double td_amp[2], td_omega;     /* (4.27): tau_d = [amp0 sin(omega t), amp1 cos(omega t)] */
+} sx_twolink_params;
+
+typedef struct sx_flexible_params { /* Ch. 6, Appendix A's reduced model */
+    double d, g;         /* slow subsystem (flexibleR_dyn): q_r'' = -d q_r' + g tau */
     double eps;          /* (6.46) */
     double AF[16];       /* A_F [4x4] of (6.7)/(6.8) */
     double BF[4];        /* B_F [4] */
@@ -148,64 +154,117 @@ typedef struct sx_params {
     double Hff_inv[4];   /* Hbar_ff^{-1} [2x2] */
     double Vfr[2];       /* Vbar_fr1 [2] (Appendix A VfrI_bar) */
     double Bf[2];        /* Bbar_f1 [2] */
+    double zeta0[SX_NF]; /* initial fast state (Appendix A xF) */
+} sx_flexible_params;
 
-    /* initial conditions */
-    double x0[SX_MAX_X];
-    double zeta0[SX_NF];
-    double zeta_hat0[SX_NF];
-    double uF0; /* u_F of the sample before t = 0 (NN_F input, Appendix A) */
+typedef struct sx_actuator_params {
+    sx_actuator_kind kind;
+    double tau_max; /* upper limit, (1.1) */
+    double tau_min; /* lower limit, (1.1); tau_min < tau_max, asymmetric allowed */
+    double slope;   /* m of (1.1), > 0 */
+} sx_actuator_params;
 
-    /* tracking loop */
+typedef struct sx_controller_params { /* the tracking law */
+    sx_law_kind law;
     double Kv[SX_MAX_J];  /* Kv (diag) */
     double lam[SX_MAX_J]; /* Lambda diag (4.3); Brunovsky: K = [lam[0], 1] (3.4) */
-    int fhat;             /* 1: fixed model estimate fhat (3.9)/(4.5); 0: fhat = 0 */
+    int fhat;             /* 1: the plant's model as estimate fhat (3.9)/(4.5); 0: fhat = 0 */
     int robust;           /* robust term (3.17)/(4.14)/(6.22) on/off */
     double fM, tauM;      /* its bounds */
-    sx_nn_params nn;      /* NN (Ch. 3/4) or NN_R (Ch. 6) */
+    int open_loop;        /* u = the plant's inverse dynamics along the reference, no feedback */
+} sx_controller_params;
 
-    /* fast loop (flexible link only) */
-    int fast_on;     /* apply u_F (6.30); 0: u_F = 0 */
-    double KF[SX_NF];/* K_F of (6.30) */
-    int robust_F;    /* robust term (6.34) on/off */
-    double epsM;     /* its bound */
-    int fast_err;    /* learning signal of (6.35): 0 = zeta (text), 1 = zeta_tilde (Appendix A) */
-    sx_nn_params nnf;/* NN_F */
+typedef struct sx_nn_params {
+    int on;       /* feed the NN output forward and tune W; 0 = PD-only case */
+    int emod;     /* e-modification term on/off */
+    int n_hidden; /* L, hidden layer size >= 1 */
+    double S;     /* learning rate S (3.18)/(4.15)/(6.23), Gamma (6.35) */
+    double k;     /* e-modification gain k (3.18)/(4.15)/(6.23), h (6.35) */
+} sx_nn_params;
 
-    int open_loop;   /* feedforward torque along the reference, no feedback (Sec. 6.6.2) */
-    double bound;    /* divergence bound on |plant state| and |zeta|; <= 0 disables */
+typedef struct sx_fast_params { /* fast loop (6.30), plants with a fast subsystem only */
+    int on;                 /* apply -K_F zeta - NN_F - v_F (6.30); 0: u_F = 0 */
+    double KF[SX_NF];       /* K_F of (6.30) */
+    int robust;             /* robust term (6.34) on/off */
+    double epsM;            /* its bound */
+    sx_fast_err_kind err;   /* learning signal of (6.35) */
+    double zeta_hat0[SX_NF];/* initial estimator state (Appendix A xFE) */
+    double uF0;             /* u_F of the sample before t = 0 (NN_F input, Appendix A) */
+} sx_fast_params;
+
+typedef struct sx_params {
+    sx_plant_kind plant;
+    double dt;             /* sampling interval = RK4 step, Sec. 3.5 / Appendix A time_step */
+    double bound;          /* divergence bound on |plant state|; <= 0 disables */
+    double x0[2 * SX_MAX_J]; /* initial [q, q'] */
+    sx_pendulum_params pendulum;
+    sx_twolink_params twolink;
+    sx_flexible_params flexible;
+    sx_actuator_params actuator;
+    sx_controller_params controller;
+    sx_nn_params nn;       /* NN (Ch. 3/4) or NN_R (Ch. 6) */
+    sx_fast_params fast;
+    sx_nn_params nnf;      /* NN_F (Ch. 6) */
 } sx_params;
 
-/* ------------------------------------------------------------- plants */
-/* Two-link arm of Sec. 4.4 (Lewis et al., point masses at the link ends):
- *   M11 = (m1+m2) l1^2 + m2 l2^2 + 2 m2 l1 l2 cos q2
- *   M12 = M21 = m2 l2^2 + m2 l1 l2 cos q2,   M22 = m2 l2^2
- *   Vm  = m2 l1 l2 sin q2 [[-q2', -(q1'+q2')], [q1', 0]]
- * so that M - 2Vm is skew-symmetric (Property 3).  q [2], qd [2], out [2x2]. */
-void sx_twolink_M(const sx_params *p, const double *q, double *M);
-void sx_twolink_Vm(const sx_params *p, const double *q, const double *qd, double *Vm);
-
-/* Sizes of one configuration (filled by sx_sim_sizes). */
+/* Sizes and state layout of one configuration (filled by sx_sim_sizes).
+ * Continuous state: [plant (nx) | controller (nxc) | W (nw) | WF (nwf)];
+ * RK4 integrates the first nrk = nx + nxc entries, the weights are advanced
+ * by sx_nn_rk4.  The actuator's state (nact doubles) is discrete: it lives
+ * in the work buffer and changes only in sx_sim_advance. */
 typedef struct sx_sizes {
-    int nj;      /* joints */
+    int nj;      /* joints / tracked outputs */
+    int ny;      /* tracked states [q, q'] = 2*nj: width of x, xd, e */
     int nx;      /* plant states */
-    int nn_in;   /* NN input size  = 2*nx */
-    int nnf_in;  /* NN_F input size = 9 (flexible) or 0 */
+    int nu;      /* plant inputs = actuator channels */
+    int nfast;   /* fast states (zeta), 0 if the plant has no fast subsystem */
+    int nxc;     /* controller states (the fast loop's estimator zeta_hat) */
+    int nact;    /* actuator state doubles (all channels) */
+    int nn_in;   /* NN input size = 2*ny */
+    int nnf_in;  /* NN_F input size = 9, or 0 */
     int nw;      /* (L+1)*nj */
-    int nwf;     /* (LF+1) or 0 */
-    int nstate;  /* continuous state: plant + zeta + zeta_hat + W + WF */
+    int nwf;     /* (LF+1), or 0 */
+    int off_c;   /* offsets into the continuous state */
+    int off_W;
+    int off_WF;
+    int nrk;     /* entries integrated by RK4 = off_W */
+    int nstate;  /* continuous state length */
     int nref;    /* reference row: [yd, yd', yd''] = 3*nj */
     int work_len;/* doubles the caller must provide to sx_sim_init */
 } sx_sizes;
 
 int sx_params_check(const sx_params *p);
 int sx_sim_sizes(const sx_params *p, sx_sizes *s);
+/* Name of plant state i of this configuration (e.g. "q_r_dot"), or NULL. */
+const char *sx_state_label(const sx_params *p, int i);
+/* Inverse dynamics: the torque tau [nj] that makes the plant follow the
+ * reference row ref = [q_d, q_d', q_d''] at time t, with the known
+ * disturbance (the feasibility signal tau_needed; the open-loop command). */
+int sx_inverse_dynamics(const sx_params *p, double t, const double *ref, double *tau);
+
+/* The actuator block on its own (one channel), for tests and real-time use.
+ * Its state (sx_actuator_nstate doubles, 0 for pure saturation) is changed
+ * only by sx_actuator_commit; sx_actuator_output is a pure function of the
+ * state, the time and the command u (1.1). */
+int sx_actuator_nstate(const sx_actuator_params *a);
+int sx_actuator_reset(const sx_actuator_params *a, double *state);
+int sx_actuator_output(const sx_actuator_params *a, const double *state, double t, double u, double *tau);
+int sx_actuator_commit(const sx_actuator_params *a, double *state, double t, double u, double tau);
+
+/* The two-link arm's model (Sec. 4.4, point masses at the link ends):
+ *   M11 = (m1+m2) l1^2 + m2 l2^2 + 2 m2 l1 l2 cos q2
+ *   M12 = M21 = m2 l2^2 + m2 l1 l2 cos q2,   M22 = m2 l2^2
+ *   Vm  = m2 l1 l2 sin q2 [[-q2', -(q1'+q2')], [q1', 0]]
+ * so that M' - 2Vm is skew-symmetric (Property 3).  q [2], qd [2], out [2x2]. */
+void sx_twolink_M(const sx_twolink_params *p, const double *q, double *M);
+void sx_twolink_Vm(const sx_twolink_params *p, const double *q, const double *qd, double *Vm);
 
 /* Every signal of one sample. */
 typedef struct sx_sample {
     double t;
-    double x[SX_MAX_X], xd[SX_MAX_X], e[SX_MAX_X];
+    double x[2 * SX_MAX_J], xd[2 * SX_MAX_J], e[2 * SX_MAX_J];
     double r[SX_MAX_J], w[SX_MAX_J], v[SX_MAX_J], u[SX_MAX_J];
-    double tau[SX_MAX_J], delta[SX_MAX_J], nn_out[SX_MAX_J];
+    double tau[SX_MAX_J], delta[SX_MAX_J], nn_out[SX_MAX_J], tau_needed[SX_MAX_J];
     double nn_wnorm;
     double zeta[SX_NF], zeta_hat[SX_NF], zeta_tilde[SX_NF];
     double xi_bar[2], qf[2], qf_dot[2];
@@ -213,12 +272,13 @@ typedef struct sx_sample {
 } sx_sample;
 
 /* Caller-provided signal columns, row-major [n_samples x width]; any may be
- * NULL to skip it.  Widths: nx for x, xd, e; nj for r..nn_out; 1 for the
- * scalars; nw for nn_W; 4 for zeta*; 2 for xi_bar, qf, qf_dot; nwf for nnf_W. */
+ * NULL to skip it.  Widths: ny for x, xd, e; nj for r..nn_out, tau_needed;
+ * 1 for the scalars; nw for nn_W; 4 for zeta*; 2 for xi_bar, qf, qf_dot;
+ * nwf for nnf_W (the fast signals only where nfast > 0). */
 typedef struct sx_signals {
     double *t;
     double *x, *xd, *e;
-    double *r, *w, *v, *u, *tau, *delta, *nn_out, *nn_wnorm, *nn_W;
+    double *r, *w, *v, *u, *tau, *delta, *nn_out, *tau_needed, *nn_wnorm, *nn_W;
     double *zeta, *zeta_hat, *zeta_tilde, *xi_bar, *qf, *qf_dot;
     double *w_F, *v_F, *u_F, *tau_F, *delta_F, *nnf_out, *nnf_wnorm, *nnf_W;
 } sx_signals;
@@ -227,11 +287,13 @@ typedef struct sx_signals {
 typedef struct sx_sim {
     sx_params p;
     sx_sizes z;
+    const void *plant_ops, *law_ops, *act_ops; /* private tables */
     const double *V, *v0, *VF, *vF0; /* caller-owned first layers */
     double *state;  /* [nstate] */
-    double *rkw;    /* [3*nstate] */
+    double *rkw;    /* [3*nrk] */
     double *sigma;  /* [L+1]  */
     double *sigmaF; /* [LF+1] */
+    double *act;    /* [nact] actuator state */
     double AS[16];  /* A_S = A_F - B_F K_F (6.32) */
     double KH[4];   /* Ktilde_ff^{-1} Hbar_ff^{-1}, for zeta_bar */
     double wnorm0, wfnorm0; /* ||W0||_F, ||WF0||_F */
@@ -239,13 +301,15 @@ typedef struct sx_sim {
     double uF_prev;
     int held;       /* output computed for sample k */
     /* held inputs of the right-hand side (zero-order hold over one step) */
-    double h_tau[SX_MAX_J], h_tauF, h_uest, h_a[SX_MAX_J], h_c, h_aF, h_cF;
+    double h_u[SX_MAX_U];   /* actuator outputs = plant inputs */
+    double h_cmd[SX_MAX_U]; /* commands into the actuator (for its commit) */
+    double h_uest, h_a[SX_MAX_J], h_c, h_aF, h_cF;
     sx_sample cur;
 } sx_sim;
 
 /* mdlInitializeSizes + mdlInitializeConditions.
- * work: work_len doubles.  V [nn_in x L], v0 [L]; VF [9 x LF], vF0 [LF]
- * (flexible only, else may be NULL).  The pointers must outlive sim.
+ * work: work_len doubles.  V [nn_in x L], v0 [L]; VF [nnf_in x LF], vF0 [LF]
+ * (only where nnf_in > 0, else may be NULL).  The pointers must outlive sim.
  * Calls sx_sim_reset(sim, NULL, NULL). */
 int sx_sim_init(sx_sim *sim, const sx_params *p, double *work, int work_len,
                 const double *V, const double *v0, const double *VF, const double *vF0);
@@ -253,11 +317,13 @@ int sx_sim_init(sx_sim *sim, const sx_params *p, double *work, int work_len,
  * WF0 [nwf] are the initial second-layer weights (NULL = zero, Sec. 3.4). */
 int sx_sim_reset(sx_sim *sim, const double *W0, const double *WF0);
 /* mdlOutputs: controls of the current sample from the current state and
- * the reference row ref = [yd(nj), yd'(nj), yd''(nj)]; held until advance.
- * out may be NULL; sx_sim_sample() returns the same values. */
+ * the reference row; held until advance.  Changes no state: calling it
+ * twice gives the same sample.  out may be NULL; sx_sim_sample() returns
+ * the same values. */
 int sx_sim_output(sx_sim *sim, const double *ref, sx_sample *out);
-/* mdlDerivatives + integration: one RK4 step of dt; SX_E_DIVERGED if a
- * state becomes non-finite or leaves the bound. */
+/* mdlDerivatives + integration: one RK4 step of dt, then the actuator's
+ * state is committed; SX_E_DIVERGED if a state becomes non-finite or leaves
+ * the bound. */
 int sx_sim_advance(sx_sim *sim);
 /* output + advance. */
 int sx_sim_step(sx_sim *sim, const double *ref, sx_sample *out);

@@ -1,34 +1,72 @@
-/* sx_internal.h -- declarations shared between the core's translation units.
- * Not installed; not part of the API. */
+/* sx_internal.h -- the private tables of operations of each block kind, and
+ * the declarations shared between the core's translation units.
+ * Not installed; not part of the API.
+ *
+ * Adding a block kind (docs/extending.md): a value in its public enum and
+ * its params struct (satexp.h), one file sx_<kind>_<name>.c that defines its
+ * ops table, and one case in the lookup of sx_blocks.c. */
 #ifndef SX_INTERNAL_H
 #define SX_INTERNAL_H
+#include <stddef.h>
 #include "satexp.h"
 
-/* pendulum (3.30) */
-double sx_pendulum_f(const sx_params *p, const double *x);
-void sx_pendulum_rhs(const sx_params *p, const double *x, const double *tau, double *xdot);
+/* ---------------------------------------------------------------- plant */
+/* A plant:  x' = f(t, x, u) with x [nx], u [nu].  x[0..2nj) = [q, q'] are
+ * the tracked states; a fast subsystem (nfast > 0) follows them. */
+typedef struct sx_plant_ops {
+    const char *name;
+    int nj, nx, nu, nfast;
+    const char *const *labels; /* [nx] state names */
+    int (*check)(const sx_params *p);
+    void (*init)(const sx_params *p, double *x); /* initial state [nx] */
+    int (*rhs)(const sx_params *p, double t, const double *x, const double *u, double *xdot);
+    /* torque tau [nj] that makes [q, q', q''] = ref at t, with the known disturbance */
+    int (*inverse)(const sx_params *p, double t, const double *ref, double *tau);
+    /* model for the Brunovsky law: q'' = f(x) + g tau (SISO); NULL if none */
+    void (*affine)(const sx_params *p, const double *x, double *f, double *g);
+    /* model for the Lagrange law (4.5): fhat = M(q) a + C(q, q') b, the
+     * plant M q'' + C q' = tau (+ terms the law leaves to the NN); NULL if none */
+    void (*lagrange)(const sx_params *p, const double *x, const double *a, const double *b, double *fhat);
+} sx_plant_ops;
 
-/* two-link arm (4.1), (4.25), (4.27) */
-void sx_twolink_disturbance(const sx_params *p, double t, double *td);
-int sx_twolink_rhs(const sx_params *p, double t, const double *x, const double *tau, double *xdot);
+/* ------------------------------------------------------------- actuator */
+typedef struct sx_actuator_ops {
+    const char *name;
+    int nstate; /* state doubles per channel */
+    int (*check)(const sx_actuator_params *a);
+    void (*reset)(const sx_actuator_params *a, double *state);
+    double (*output)(const sx_actuator_params *a, const double *state, double t, double u);
+    void (*commit)(const sx_actuator_params *a, double *state, double t, double u, double tau); /* NULL: stateless */
+} sx_actuator_ops;
 
-/* flexible link (Appendix A; Sec. 6.2) */
-double sx_flex_slow_f(const sx_params *p, const double *x);
-void sx_flex_slow_rhs(const sx_params *p, const double *x, const double *tau, double *xdot);
-void sx_flex_fast_rhs(const sx_params *p, const double *A, const double *zeta, double input, double *zdot);
-void sx_flex_xi_bar(const sx_params *p, const double *KH, double qr_dot, double tau, double *xi);
+/* ------------------------------------------------------------------ law */
+/* A tracking law: from [q, q'] and the reference row it fills, in sim->cur,
+ * xd, e, r, v, w; the NN input x_NN [nn_in]; and the learning signal of its
+ * tuning law, W' = sigma a^T - c W (held in sim->h_a, sim->h_c). */
+typedef struct sx_law_ops {
+    const char *name;
+    int (*check)(const sx_params *p, const sx_plant_ops *plant); /* SX_E_LAW if the plant lacks its model */
+    void (*output)(sx_sim *sim, const double *x, const double *ref, double *xnn);
+} sx_law_ops;
 
-/* controllers (sx_control.c): the output stage of one sample */
-void sx_ctrl_brunovsky(sx_sim *sim, const double *ref);
-void sx_ctrl_lagrange(sx_sim *sim, const double *ref);
-void sx_ctrl_fast(sx_sim *sim);
+/* lookups (sx_blocks.c): NULL for an unknown kind */
+const sx_plant_ops *sx_plant_lookup(int kind);
+const sx_actuator_ops *sx_actuator_lookup(int kind);
+const sx_law_ops *sx_law_lookup(int kind);
 
-/* offsets into the continuous state */
-#define SX_OFF_Z(s) ((s)->z.nx)
-#define SX_OFF_ZH(s) ((s)->z.nx + ((s)->z.nnf_in ? 4 : 0))
-#define SX_OFF_W(s) ((s)->z.nx + ((s)->z.nnf_in ? 8 : 0))
-#define SX_OFF_WF(s) (SX_OFF_W(s) + (s)->z.nw)
+/* the fast loop of plants with a fast subsystem (sx_fast.c), Ch. 6 */
+int sx_fast_check(const sx_params *p);
+void sx_fast_init(sx_sim *sim);
+void sx_fast_output(sx_sim *sim, const double *x);
+void sx_fast_rhs(const sx_sim *sim, const double *xc, double *xcdot);
+
+/* the NN compensator (sx_nn.c): sigma and output of the held NN */
+void sx_comp_output(const sx_nn_params *nn, const double *V, const double *v0, int n_in, int m,
+                    const double *W, const double *xnn, double *sigma, double *out);
 
 static inline double sx_sign(double v) { return (v > 0.0) - (v < 0.0); }
+static inline const sx_plant_ops *sx_plant_of(const sx_sim *s) { return (const sx_plant_ops *)s->plant_ops; }
+static inline const sx_law_ops *sx_law_of(const sx_sim *s) { return (const sx_law_ops *)s->law_ops; }
+static inline const sx_actuator_ops *sx_act_of(const sx_sim *s) { return (const sx_actuator_ops *)s->act_ops; }
 
 #endif

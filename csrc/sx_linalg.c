@@ -55,13 +55,31 @@ double sx_vec_norm(const double *a, int n)
     return sqrt(sx_vec_dot(a, a, n));
 }
 
-int sx_mat_inv2(const double *A, double *Ainv)
+int sx_chol_solve(int n, double *A, double *b)
 {
-    const double det = A[0] * A[3] - A[1] * A[2];
-    if (!(fabs(det) > 0.0) || !isfinite(det)) return SX_E_PARAM;
-    Ainv[0] = A[3] / det;
-    Ainv[1] = -A[1] / det;
-    Ainv[2] = -A[2] / det;
-    Ainv[3] = A[0] / det;
+    int i, j, k;
+    /* A = L L^T, L in the lower triangle of A (row-major), column by column */
+    for (j = 0; j < n; j++) {
+        double d = A[j * n + j];
+        for (k = 0; k < j; k++) d -= A[j * n + k] * A[j * n + k];
+        if (!(d > 0.0) || !isfinite(d)) return SX_E_PARAM;
+        d = sqrt(d);
+        A[j * n + j] = d;
+        for (i = j + 1; i < n; i++) {
+            double s = A[i * n + j];
+            for (k = 0; k < j; k++) s -= A[i * n + k] * A[j * n + k];
+            A[i * n + j] = s / d;
+        }
+    }
+    for (i = 0; i < n; i++) { /* L y = b */
+        double s = b[i];
+        for (k = 0; k < i; k++) s -= A[i * n + k] * b[k];
+        b[i] = s / A[i * n + i];
+    }
+    for (i = n - 1; i >= 0; i--) { /* L^T x = y */
+        double s = b[i];
+        for (k = i + 1; k < n; k++) s -= A[k * n + i] * b[k];
+        b[i] = s / A[i * n + i];
+    }
     return SX_OK;
 }

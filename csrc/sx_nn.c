@@ -4,7 +4,7 @@
  * integrated by RK4 in closed form (sx_nn_rk4). */
 #include <math.h>
 #include <stddef.h>
-#include "satexp.h"
+#include "sx_internal.h"
 
 void sx_nn_sigma(const double *V, const double *v0, int n_in, int L, const double *x, double *sigma)
 {
@@ -66,4 +66,17 @@ void sx_nn_rk4(double *W, int L, int m, const double *sigma, const double *a, do
     for (i = 0; i <= L; i++)
         for (k = 0; k < m; k++)
             W[i * m + k] += hP * (sigma[i] * a[k] - c * W[i * m + k]);
+}
+
+/* The NN compensator of (3.11)/(4.10)/(6.19): sigma of the law's input x_NN
+ * and the output phi_hat = W^T sigma that is subtracted from w; zero when the
+ * NN is off (its sigma is then not computed). */
+void sx_comp_output(const sx_nn_params *nn, const double *V, const double *v0, int n_in, int m,
+                    const double *W, const double *xnn, double *sigma, double *out)
+{
+    int j;
+    for (j = 0; j < m; j++) out[j] = 0.0;
+    if (!nn->on) return;
+    sx_nn_sigma(V, v0, n_in, nn->n_hidden, xnn, sigma);
+    sx_nn_output(W, nn->n_hidden, m, sigma, out); /* (3.13)/(4.11)/(6.20) */
 }

@@ -1,44 +1,83 @@
-/* sx_plant_flexible.c -- the flexible link of Ch. 6 as simulated in Appendix A.
+/* sx_plant_flexible.c -- the flexible link of Ch. 6 as simulated in Appendix A:
+ * the slow (rigid) subsystem (6.6) and the fast boundary-layer subsystem
+ * (6.7) as two decoupled models, each with its own input.
  *
- * Slow (rigid) subsystem (6.6), Appendix A flexibleR_dyn:
- *   q_r'' = -flex_d q_r' + flex_g tau     (flex_d = 0.0091, flex_g = 0.4541
- *                                           = 1/M_rr of (6.45))
- * Fast subsystem (6.7)/(6.8) in the fast time eta = t/eps, integrated in t:
+ * State x = [q_r, q_r', zeta1 (2), zeta2 (2)], inputs u = [tau, tau_F].
+ * Slow, Appendix A flexibleR_dyn:
+ *   q_r'' = -d q_r' + g tau            (d = 0.0091, g = 0.4541 = 1/M_rr of (6.45))
+ * Fast (6.7)/(6.8) in the fast time eta = t/eps, integrated in t:
  *   zeta' = (1/eps) (A_F zeta + B_F tau_F)                (flexibleF_dyn)
- * Estimator (Appendix A flexibleFE_dyn) uses the same form with A_S of
- * (6.32) in place of A_F (Appendix A's AS is unstable; docs/fidelity.md).
- * Flexible-mode outputs (Sec. 6.2, (6.9)):
- *   zeta_bar = KH (-Vbar_fr1 q_r' + Bbar_f1 tau),  KH = Ktilde_ff^{-1} Hbar_ff^{-1}
- * (KH is computed once, by sx_sim_init). */
+ * The composite controller's fast loop is sx_fast.c. */
+#include <math.h>
 #include "sx_internal.h"
 
-double sx_flex_slow_f(const sx_params *p, const double *x)
-{
-    return -p->flex_d * x[1];
-}
-
-void sx_flex_slow_rhs(const sx_params *p, const double *x, const double *tau, double *xdot)
-{
-    xdot[0] = x[1];
-    xdot[1] = sx_flex_slow_f(p, x) + p->flex_g * tau[0];
-}
-
-void sx_flex_fast_rhs(const sx_params *p, const double *A, const double *zeta, double input, double *zdot)
+static int finite_n(const double *a, int n)
 {
     int i;
-    const double ie = 1.0 / p->eps;
-    const double z0 = zeta[0], z1 = zeta[1], z2 = zeta[2], z3 = zeta[3];
-    for (i = 0; i < 4; i++) {
-        const double *a = A + 4 * i; /* row i of A, summed left to right as sx_mat_vec does */
-        const double Az = 0.0 + a[0] * z0 + a[1] * z1 + a[2] * z2 + a[3] * z3;
-        zdot[i] = ie * (Az + p->BF[i] * input);
-    }
+    for (i = 0; i < n; i++) if (!isfinite(a[i])) return 0;
+    return 1;
 }
 
-void sx_flex_xi_bar(const sx_params *p, const double *KH, double qr_dot, double tau, double *xi)
+static int check(const sx_params *p)
 {
-    double vb[2];
-    vb[0] = -p->Vfr[0] * qr_dot + p->Bf[0] * tau;
-    vb[1] = -p->Vfr[1] * qr_dot + p->Bf[1] * tau;
-    sx_mat_vec(KH, 2, 2, vb, xi);
+    const sx_flexible_params *q = &p->flexible;
+    if (!(q->g != 0.0) || !isfinite(q->g) || !isfinite(q->d) || !(q->eps > 0.0) || !isfinite(q->eps)) return SX_E_PARAM;
+    if (!finite_n(q->AF, 16) || !finite_n(q->BF, 4) || !finite_n(q->KffT_inv, 4) || !finite_n(q->Hff_inv, 4) ||
+        !finite_n(q->Vfr, 2) || !finite_n(q->Bf, 2) || !finite_n(q->zeta0, 4))
+        return SX_E_PARAM;
+    return SX_OK;
 }
+
+static void init(const sx_params *p, double *x)
+{
+    int i;
+    x[0] = p->x0[0];
+    x[1] = p->x0[1];
+    for (i = 0; i < 4; i++) x[2 + i] = p->flexible.zeta0[i];
+}
+
+static int rhs(const sx_params *p, double t, const double *x, const double *u, double *xdot)
+{
+    const sx_flexible_params *q = &p->flexible;
+    const double ie = 1.0 / q->eps;
+    const double z0 = x[2], z1 = x[3], z2 = x[4], z3 = x[5];
+    int i;
+    (void)t;
+    xdot[0] = x[1];
+    xdot[1] = -q->d * x[1] + q->g * u[0];
+    for (i = 0; i < 4; i++) {
+        const double *a = q->AF + 4 * i; /* row i of A_F, summed left to right as sx_mat_vec does */
+        const double Az = 0.0 + a[0] * z0 + a[1] * z1 + a[2] * z2 + a[3] * z3;
+        xdot[2 + i] = ie * (Az + q->BF[i] * u[1]);
+    }
+    return SX_OK;
+}
+
+/* slow torque tau = (q_d'' - f(q_d')) / g, f = -d q_d' */
+static int inverse(const sx_params *p, double t, const double *ref, double *tau)
+{
+    (void)t;
+    tau[0] = (ref[2] - -p->flexible.d * ref[1]) / p->flexible.g;
+    return SX_OK;
+}
+
+/* Appendix A's slow loop: Fhat = -0.0091 q_r', g = 0.4541 */
+static void affine(const sx_params *p, const double *x, double *f, double *g)
+{
+    *f = -p->flexible.d * x[1];
+    *g = p->flexible.g;
+}
+
+/* (6.15) with F = G = 0: fhat = M_r a + D_r b, M_r = 1/g, D_r = d/g (6.11) */
+static void lagrange(const sx_params *p, const double *x, const double *a, const double *b, double *fhat)
+{
+    const double Mr = 1.0 / p->flexible.g, Dr = p->flexible.d / p->flexible.g;
+    (void)x;
+    fhat[0] = Mr * a[0] + Dr * b[0];
+}
+
+static const char *const labels[] = {"q_r", "q_r_dot", "zeta1_1", "zeta1_2", "zeta2_1", "zeta2_2"};
+
+const sx_plant_ops sx_plant_flexible_ops = {
+    "flexible", 1, 6, 2, 4, labels, check, init, rhs, inverse, affine, lagrange,
+};

@@ -7,28 +7,33 @@ import pytest
 from conftest import require_core
 
 from satexp.core import params
+from satexp.core.params import ParamError
 from satexp.engines import simulate
-from satexp.engines.cbinding import CoreError, CoreSim, ffi, lib
+from satexp.engines.cbinding import CoreError, CoreSim, _check, ffi, lib, to_c_params
 from satexp.core.trajectory import reference_rows
 from satexp.core.weights import weights_for
 
 
 def test_every_status_has_a_message() -> None:
     require_core()
-    msgs = {ffi.string(lib.sx_strerror(c)).decode() for c in range(8)}
-    assert len(msgs) == 8
+    msgs = {ffi.string(lib.sx_strerror(c)).decode() for c in range(9)}
+    assert len(msgs) == 9
     assert ffi.string(lib.sx_strerror(99)).decode() == "unknown status code"
 
 
 def test_bad_param_raises_core_error_with_message() -> None:
     require_core()
     p = params.defaults("pendulum")
-    p.dt = 0.0
-    with pytest.raises(CoreError, match="parameter is out of its domain"):
+    c = to_c_params(p)
+    c.dt = 0.0  # past the Python validation: the core's own check, its status and message
+    with pytest.raises(CoreError, match=r"sx_sim_sizes: a parameter is out of its domain \(sx_status 2\)"):
+        _check(lib.sx_sim_sizes(c, ffi.new("sx_sizes *")), "sx_sim_sizes")
+    p.dt = 0.0  # through the engine entry: refused by the validation, one line naming the key
+    with pytest.raises(ParamError, match=r"^Params: dt: must be > 0, got 0.0$"):
         CoreSim(p, weights_for(params.defaults("pendulum"), 0))
     p = params.defaults("pendulum")
-    p.law = "lagrange"
-    with pytest.raises(CoreError, match="tracking law not available"):
+    p.controller.law = "lagrange"  # the pendulum has no Lagrangian model: refused before C
+    with pytest.raises(ParamError, match="controller.law: 'lagrange' is not available for plant 'pendulum'"):
         CoreSim(p, weights_for(p, 0))
 
 

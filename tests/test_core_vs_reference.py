@@ -74,7 +74,7 @@ def test_every_plant_and_case_kind_is_covered() -> None:
     assert {p.plant for p in ps} == {"pendulum", "twolink", "flexible"}
     for plant in ("pendulum", "twolink", "flexible"):
         assert {p.nn.on for p in ps if p.plant == plant} == {False, True}
-    assert any(p.open_loop for p in ps)
+    assert any(p.controller.open_loop for p in ps)
     assert any(p.nnf.on for p in ps)
 
 
@@ -84,7 +84,7 @@ def test_flexible_slow_loop_in_the_texts_form(nn: bool, open_loop: bool) -> None
     """The text's form of the Ch. 6 slow loop, (6.12)-(6.23) (law = "lagrange"), on both engines."""
     require_core()
     p = case("flexible_sine", "nn" if nn else "pd")
-    p.law, p.lam, p.open_loop = "lagrange", [1.0], open_loop
+    p.controller.law, p.controller.lam, p.controller.open_loop = "lagrange", [1.0], open_loop
     w = weights_for(p, 2)
     c, py = simulate(p, w, "c"), simulate(p, w, "python")
     assert c.status == "ok", c.message

@@ -9,14 +9,14 @@ import numpy as np
 import pytest
 
 from satexp import experiments, runs
-from satexp.engines import reference
+from satexp.engines.reference import sim as reference
 
 
 def test_interrupt_mid_case_keeps_partial_signals(tmp_path: Path, monkeypatch: pytest.MonkeyPatch) -> None:
     calls = {"n": 0}
     real = reference.advance
 
-    def advance(*a: object, **k: object) -> list[float]:
+    def advance(*a: object, **k: object) -> None:
         calls["n"] += 1
         if calls["n"] == 150:
             raise KeyboardInterrupt

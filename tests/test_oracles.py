@@ -13,7 +13,9 @@ from conftest import horizon, require_core
 from scipy.integrate import solve_ivp
 
 from satexp.core import params
-from satexp.engines import reference, simulate
+from satexp.engines import simulate
+from satexp.engines.reference import plant_twolink
+from satexp.engines.reference.actuators import Saturation, delta
 from satexp.engines.cbinding import ffi, lib, to_c_params
 from satexp.core.weights import MsvcRand, weights_for
 
@@ -67,7 +69,10 @@ def test_rk4_global_error_order_four(plant: str) -> None:
     require_core()
     T = 4.0
     p = params.base(plant)
-    p.open_loop = True
+    if plant == "pendulum":  # open loop along a zero reference: u = (0 - f(0))/g = 0
+        p.controller.open_loop = True
+    else:  # Kv = Lambda = 0, fhat = 0: w = 0, so the disturbance (4.27) is the only forcing
+        p.controller.Kv, p.controller.lam, p.controller.fhat = [0.0, 0.0], [0.0, 0.0], False
     p.t_final = T
     p.reference.amp = [0.0] * p.nj
     p.x0 = [1.0, 0.0] if plant == "pendulum" else [0.5, -0.3, 0.4, 0.2]
@@ -76,7 +81,7 @@ def test_rk4_global_error_order_four(plant: str) -> None:
             return [x[1], -5.0 * x[0] ** 3 - 2.0 * x[1]]
     else:
         def f(t: float, x: np.ndarray) -> np.ndarray:
-            return np.array(reference.twolink_rhs(p, t, list(x), [0.0, 0.0]))
+            return np.array(plant_twolink.rhs(p, t, list(x), [0.0, 0.0]))
     exact = solve_ivp(f, (0, T), p.x0, method="DOP853", rtol=1e-13, atol=1e-13).y[:, -1]
     errs = []
     for dt in (0.02, 0.01, 0.005):
@@ -92,13 +97,13 @@ def test_rk4_global_error_order_four(plant: str) -> None:
 
 def _M(p: params.Params, q: np.ndarray) -> np.ndarray:
     out = ffi.new("double[4]")
-    lib.sx_twolink_M(to_c_params(p), ffi.new("double[2]", list(q)), out)
+    lib.sx_twolink_M(ffi.addressof(to_c_params(p)[0], "twolink"), ffi.new("double[2]", list(q)), out)
     return np.array(list(out)).reshape(2, 2)
 
 
 def _Vm(p: params.Params, q: np.ndarray, qd: np.ndarray) -> np.ndarray:
     out = ffi.new("double[4]")
-    lib.sx_twolink_Vm(to_c_params(p), ffi.new("double[2]", list(q)), ffi.new("double[2]", list(qd)), out)
+    lib.sx_twolink_Vm(ffi.addressof(to_c_params(p)[0], "twolink"), ffi.new("double[2]", list(q)), ffi.new("double[2]", list(qd)), out)
     return np.array(list(out)).reshape(2, 2)
 
 
@@ -113,9 +118,9 @@ def test_twolink_M_symmetric_positive_definite_and_from_kinematics() -> None:
         assert np.allclose(M, M.T, atol=0)
         assert np.all(np.linalg.eigvalsh(M) > 0)
         # kinetic energy of the two point masses from the kinematics of Fig. 4.2
-        v1 = p.l1 * qd[0] * np.array([-np.sin(q[0]), np.cos(q[0])])
-        v2 = v1 + p.l2 * (qd[0] + qd[1]) * np.array([-np.sin(q[0] + q[1]), np.cos(q[0] + q[1])])
-        ke = 0.5 * p.m1 * v1 @ v1 + 0.5 * p.m2 * v2 @ v2
+        v1 = p.twolink.l1 * qd[0] * np.array([-np.sin(q[0]), np.cos(q[0])])
+        v2 = v1 + p.twolink.l2 * (qd[0] + qd[1]) * np.array([-np.sin(q[0] + q[1]), np.cos(q[0] + q[1])])
+        ke = 0.5 * p.twolink.m1 * v1 @ v1 + 0.5 * p.twolink.m2 * v2 @ v2
         assert 0.5 * qd @ M @ qd == pytest.approx(ke, rel=1e-12, abs=1e-12)
 
 
@@ -138,7 +143,7 @@ def test_twolink_free_motion_conserves_energy() -> None:
     """With tau = tau_d = 0 and no gravity the kinetic energy is an invariant of (4.1)."""
     require_core()
     p = params.defaults("twolink")
-    p.open_loop, p.t_final, p.td_amp = True, 3.0, [0.0, 0.0]
+    p.controller.open_loop, p.t_final, p.twolink.td_amp = True, 3.0, [0.0, 0.0]
     p.reference.amp = [0.0, 0.0]
     p.x0 = [0.3, 1.1, 1.5, -2.0]
     r = simulate(p, weights_for(p, 0), "c")
@@ -153,21 +158,29 @@ def test_twolink_free_motion_conserves_energy() -> None:
 @pytest.mark.parametrize(("tmin", "tmax", "m"), [(-5.0, 5.0, 1.0), (-1.0, 3.0, 1.0), (-2.0, 4.0, 2.5), (-3.0, 0.5, 0.4)])
 def test_saturation_and_delta_at_breakpoints(tmin: float, tmax: float, m: float) -> None:
     require_core()
-    a = ffi.new("sx_actuator *", {"tau_max": tmax, "tau_min": tmin, "slope": m})
+    a = ffi.new("sx_actuator_params *", {"kind": lib.SX_ACT_SATURATION, "tau_max": tmax, "tau_min": tmin, "slope": m})
+    out = ffi.new("double *")
+
+    def sat(u: float) -> float:
+        assert lib.sx_actuator_output(a, ffi.NULL, 0.0, u, out) == 0
+        return float(out[0])
+
+    assert lib.sx_actuator_nstate(a) == 0 and lib.sx_actuator_reset(a, ffi.NULL) == 0
     us = [tmax / m, tmin / m, tmax / m - 1e-9, tmin / m + 1e-9, 0.0, 10 * tmax / m, 10 * tmin / m, 0.37]
     us += list(np.linspace(2 * tmin / m, 2 * tmax / m, 101))
-    act = params.Actuator(tmax, tmin, m)
+    act = params.Actuator("saturation", tmax, tmin, m)
     for u in us:
         expected = min(max(m * u, tmin), tmax)  # (1.1) is clip(m u) for m > 0
-        assert lib.sx_act_sat(a, u) == pytest.approx(expected, abs=1e-12)
-        assert lib.sx_act_delta(a, u) == pytest.approx(expected - u, abs=1e-12)  # (1.2)
-        assert reference.sat(u, act) == lib.sx_act_sat(a, u)
-    assert lib.sx_act_sat(a, tmax / m) == tmax  # (1.1): u >= tau_max/m -> tau_max
-    assert lib.sx_act_sat(a, tmin / m) == tmin
-    assert lib.sx_act_delta(a, 0.0) == 0.0 or m != 1.0
+        assert sat(u) == pytest.approx(expected, abs=1e-12)
+        assert delta(sat(u), u) == pytest.approx(expected - u, abs=1e-12)  # (1.2)
+        assert Saturation.output(act, [], 0.0, u) == sat(u)
+    assert sat(tmax / m) == tmax  # (1.1): u >= tau_max/m -> tau_max
+    assert sat(tmin / m) == tmin
     if m != 1.0:  # (1.2) middle branch: (m - 1) u
         u = 0.5 * tmax / m
-        assert lib.sx_act_delta(a, u) == pytest.approx((m - 1) * u, rel=1e-12)
+        assert delta(sat(u), u) == pytest.approx((m - 1) * u, rel=1e-12)
+    bad = ffi.new("sx_actuator_params *", {"kind": 99, "tau_max": tmax, "tau_min": tmin, "slope": m})
+    assert lib.sx_actuator_output(bad, ffi.NULL, 0.0, 0.0, out) == lib.SX_E_ACTUATOR
 
 
 # ------------------------------------------------------------- MSVC rand()

@@ -123,7 +123,7 @@ def test_forced_divergence(tmp_path: Path, capsys: pytest.CaptureFixture[str]) -
 
 def test_divergence_with_huge_gain_one_case(tmp_path: Path) -> None:
     # an unlimited actuator and a destabilising gain in case nn only; pd is untouched
-    rc = run_cli(tmp_path, "run", "pendulum", "--no-record", "--set", "t_final=2", "--set", "case.nn.Kv=[-1e3]",
+    rc = run_cli(tmp_path, "run", "pendulum", "--no-record", "--set", "t_final=2", "--set", "case.nn.controller.Kv=[-1e3]",
                  "--set", "case.nn.actuator={ tau_max = 1e12, tau_min = -1e12 }", "--set", "bound=1e3")
     assert rc == 1
     m = json.loads((only_run(tmp_path) / "metrics.json").read_text())
@@ -239,7 +239,7 @@ def test_recording_written_and_shown(tmp_path: Path, capsys: pytest.CaptureFixtu
 def test_experiments_from_env_var(tmp_path: Path, monkeypatch: pytest.MonkeyPatch) -> None:
     exp = tmp_path / "exps"
     exp.mkdir()
-    text = (Path(__file__).resolve().parents[1] / "experiments" / "pendulum.toml").read_text()
+    text = (Path(__file__).resolve().parents[1] / "src" / "satexp" / "experiments" / "specs" / "pendulum.toml").read_text()
     (exp / "mypend.toml").write_text(text.replace('name = "pendulum"', 'name = "mypend"'))
     monkeypatch.setenv("SATEXP_EXPERIMENTS", str(exp))
     assert run_cli(tmp_path, "run", "mypend", "--no-record", *SHORT) == 0

@@ -15,7 +15,7 @@ from satexp.experiments import find_experiments
 from satexp.experiments.spec import check_params, load_spec, parse_override, parse_value
 
 REPO = Path(__file__).resolve().parents[1]
-EXPERIMENTS = REPO / "experiments"
+EXPERIMENTS = REPO / "src" / "satexp" / "experiments" / "specs"
 SHIPPED = ("pendulum", "twolink", "flexible_sine", "flexible_accel")
 
 TEXT_FIGURES = {
@@ -113,21 +113,22 @@ def test_every_parameter_cites_its_source() -> None:
 def test_flexible_specs_follow_the_text() -> None:
     s = load_spec(EXPERIMENTS / "flexible_sine.toml").resolve()
     nn = s["nn"]
-    assert (nn.nn.on, nn.nnf.on, nn.robust_F, nn.epsM, nn.fM) == (True, True, True, 0.01, 0.0)
+    assert (nn.nn.on, nn.nnf.on, nn.fast.robust, nn.fast.epsM, nn.controller.fM) == (True, True, True, 0.01, 0.0)
     assert (nn.nn.k, nn.nn.S, nn.nnf.k, nn.nnf.S) == (0.6, 35.0, 1e-6, 0.001)  # (6.48), (6.49)
-    assert s["pd"].nn.on is False and s["pd"].nnf.on is False and s["pd"].fast_on is True
+    assert s["pd"].nn.on is False and s["pd"].nnf.on is False and s["pd"].fast.on is True
     assert {"pd_appendix", "nn_appendix"} <= set(s)
     app = base("flexible_appendix")
-    assert s["pd_appendix"].KF == app.KF and s["pd_appendix"].Kv == app.Kv
+    assert s["pd_appendix"].fast.KF == app.fast.KF and s["pd_appendix"].controller.Kv == app.controller.Kv
     assert s["nn_appendix"].nn.on and s["nn_appendix"].nnf.on
     assert all(p.t_final == 18.0 for p in s.values())
 
     spec = load_spec(EXPERIMENTS / "flexible_accel.toml")
     a = spec.resolve()
-    assert a["open_loop"].open_loop and not a["open_loop"].fast_on and not a["open_loop"].nn.on
+    assert a["open_loop"].controller.open_loop and not a["open_loop"].fast.on and not a["open_loop"].nn.on
     nn = a["nn"]
-    assert (nn.Kv, nn.lam, nn.nn.k, nn.nn.S, nn.fM, nn.robust) == ([15.0], [2.0, 1.0], 0.08, 20.0, 1.5, True)
-    assert (nn.nnf.k, nn.nnf.S, nn.epsM) == (1e-4, 0.001, 1.0)
+    assert (nn.controller.Kv, nn.controller.lam, nn.nn.k, nn.nn.S, nn.controller.fM, nn.controller.robust) == (
+        [15.0], [2.0, 1.0], 0.08, 20.0, 1.5, True)
+    assert (nn.nnf.k, nn.nnf.S, nn.fast.epsM) == (1e-4, 0.001, 1.0)
     assert nn.reference.kind == "bangbang" and (nn.reference.theta_f, nn.reference.T) == (1.0, 2.0)
     assert any("ASSUMPTION" in x for x in spec.meta.assumptions)
 
@@ -187,14 +188,14 @@ def test_unknown_key_nested_and_in_case(tmp_path: Path) -> None:
 def test_wrong_type(tmp_path: Path) -> None:
     p = write_spec(tmp_path, minimal().replace("t_final = 0.1", 't_final = "long"'))
     expect_error(p, "params.t_final", "expected a finite number", "string 'long'")
-    p = write_spec(tmp_path, minimal().replace("t_final = 0.1", "Kv = 10.0"))
-    expect_error(p, "params.Kv", "expected a list")
+    p = write_spec(tmp_path, minimal().replace("t_final = 0.1", "controller.Kv = 10.0"))
+    expect_error(p, "params.controller.Kv", "expected a list")
     p = write_spec(tmp_path, minimal().replace("params.nn.on = true", "params.nn.on = 1"))
     expect_error(p, "case.nn.params.nn.on", "expected true or false")
     p = write_spec(tmp_path, minimal().replace("t_final = 0.1", "nn = { n_hidden = 2.5 }"))
     expect_error(p, "params.nn.n_hidden", "expected an integer")
-    p = write_spec(tmp_path, minimal().replace("t_final = 0.1", "Kv = [1.0, true]"))
-    expect_error(p, "params.Kv[1]", "expected a finite number")
+    p = write_spec(tmp_path, minimal().replace("t_final = 0.1", "controller.Kv = [1.0, true]"))
+    expect_error(p, "params.controller.Kv[1]", "expected a finite number")
 
 
 def test_missing_field(tmp_path: Path) -> None:
@@ -216,8 +217,8 @@ def test_dt_not_positive(tmp_path: Path, dt: str) -> None:
 def test_nan_or_infinite_gain(tmp_path: Path, value: str) -> None:
     p = write_spec(tmp_path, minimal().replace("params.nn.on = true", f"params.nn.on = true\nparams.nn.S = {value}"))
     expect_error(p, "case.nn.params.nn.S", "finite")
-    p = write_spec(tmp_path, minimal().replace("t_final = 0.1", f"Kv = [{value}]"))
-    expect_error(p, "params.Kv[0]", "finite")
+    p = write_spec(tmp_path, minimal().replace("t_final = 0.1", f"controller.Kv = [{value}]"))
+    expect_error(p, "params.controller.Kv[0]", "finite")
 
 
 def test_hidden_layer_size_zero(tmp_path: Path) -> None:
@@ -232,16 +233,16 @@ def test_tau_min_not_below_tau_max(tmp_path: Path, lims: str) -> None:
 
 
 def test_sizes_and_choices(tmp_path: Path) -> None:
-    p = write_spec(tmp_path, minimal().replace("t_final = 0.1", "Kv = [10.0, 10.0]"))
-    expect_error(p, "params.Kv", "1 entries", "one per joint")
-    p = write_spec(tmp_path, minimal().replace("t_final = 0.1", "lam = [2.0, 2.0]"))
-    expect_error(p, "params.lam", "lam[1] must be 1")
+    p = write_spec(tmp_path, minimal().replace("t_final = 0.1", "controller.Kv = [10.0, 10.0]"))
+    expect_error(p, "params.controller.Kv", "1 entries", "one per joint")
+    p = write_spec(tmp_path, minimal().replace("t_final = 0.1", "controller.lam = [2.0, 2.0]"))
+    expect_error(p, "params.controller.lam", "lam[1] must be 1")
     p = write_spec(tmp_path, minimal().replace("t_final = 0.1", "x0 = [0.0]"))
     expect_error(p, "params.x0", "2 entries")
     p = write_spec(tmp_path, minimal().replace("t_final = 0.1", 'reference = { kind = "square" }'))
     expect_error(p, "params.reference.kind", "sine, bangbang")
-    p = write_spec(tmp_path, minimal().replace("t_final = 0.1", 'fast_err = "zeta_hat"'))
-    expect_error(p, "params.fast_err", "zeta, zeta_tilde")
+    p = write_spec(tmp_path, minimal().replace("t_final = 0.1", 'fast.err = "zeta_hat"'))
+    expect_error(p, "params.fast.err", "zeta, zeta_tilde")
     p = write_spec(tmp_path, minimal().replace("t_final = 0.1", 'plant = "crane"'))
     expect_error(p, "params.plant", "pendulum, twolink, flexible")
     p = write_spec(tmp_path, minimal().replace("t_final = 0.1", 'plant = "twolink"'))
@@ -274,11 +275,11 @@ def test_layers_and_overrides(tmp_path: Path) -> None:
     r = s.resolve()
     assert r["pd"].t_final == 0.1 and r["nn"].t_final == 0.1  # common [params]
     assert r["pd"].nn.S == base("pendulum").nn.S and r["nn"].nn.S == 7.0  # case layer
-    ov = [parse_override("nn.S=9"), parse_override("case.pd.nn.k=0.5"), parse_override("Kv=[12]")]
+    ov = [parse_override("nn.S=9"), parse_override("case.pd.nn.k=0.5"), parse_override("controller.Kv=[12]")]
     r = s.resolve(ov)
     assert r["pd"].nn.S == 9.0 and r["nn"].nn.S == 9.0  # --set beats the case
     assert r["pd"].nn.k == 0.5 and r["nn"].nn.k == base("pendulum").nn.k
-    assert r["pd"].Kv == [12.0]
+    assert r["pd"].controller.Kv == [12.0]
     assert list(s.resolve(cases=["nn"])) == ["nn"]
 
 
@@ -289,14 +290,14 @@ def test_set_errors_name_the_key() -> None:
         parse_override("bogus=1")
     with pytest.raises(SpecError, match=r"nn\.S: expected a finite number, got string 'abc'"):
         parse_override("nn.S=abc")
-    with pytest.raises(SpecError, match=r"Kv: cannot parse value"):
-        parse_override("Kv=[1,")
+    with pytest.raises(SpecError, match=r"controller\.Kv: cannot parse value"):
+        parse_override("controller.Kv=[1,")
     with pytest.raises(SpecError, match=r"nn\.S: expected a finite number, got nan"):
         parse_override("nn.S=nan")
     with pytest.raises(SpecError, match=r"expected KEY=VALUE"):
         parse_override("nn.S")
-    with pytest.raises(SpecError, match=r"Kv\.x.*Kv is not a table"):
-        parse_override("Kv.x=1")
+    with pytest.raises(SpecError, match=r"controller\.Kv\.x.*controller\.Kv is not a table"):
+        parse_override("controller.Kv.x=1")
 
 
 def test_set_domain_error_blames_the_set(tmp_path: Path) -> None:
@@ -305,15 +306,15 @@ def test_set_domain_error_blames_the_set(tmp_path: Path) -> None:
         s.resolve([parse_override("dt=-1")])
     with pytest.raises(SpecError, match=r"--set case\.zz\.dt=1.*unknown case 'zz'"):
         s.resolve([parse_override("case.zz.dt=1")])
-    with pytest.raises(SpecError, match=r"--set Kv=\[1, 2\]: Kv: Kv must have 1 entries"):
-        s.resolve([parse_override("Kv=[1, 2]")])
+    with pytest.raises(SpecError, match=r"--set controller\.Kv=\[1, 2\]: controller\.Kv: controller\.Kv must have 1 entries"):
+        s.resolve([parse_override("controller.Kv=[1, 2]")])
     # the latest layer among the keys involved is blamed: here the --set, not the file's Kv
-    with pytest.raises(SpecError, match=r"^--set plant=twolink: plant: law 'brunovsky' is not available"):
+    with pytest.raises(SpecError, match=r"^--set plant=twolink: plant: controller.law 'brunovsky' is not available"):
         s.resolve([parse_override("plant=twolink")])
-    body = minimal("other").replace("t_final = 0.1", "t_final = 0.1\nKv = [10.0]")
+    body = minimal("other").replace("t_final = 0.1", "t_final = 0.1\ncontroller.Kv = [10.0]")
     s2 = load_spec(write_spec(tmp_path, body, "other"))
-    with pytest.raises(SpecError, match=r"^--set plant=twolink: plant: Kv must have 2 entries"):
-        s2.resolve([parse_override("plant=twolink"), parse_override("law=lagrange")])
+    with pytest.raises(SpecError, match=r"^--set plant=twolink: plant: controller\.Kv must have 2 entries"):
+        s2.resolve([parse_override("plant=twolink"), parse_override("controller.law=lagrange")])
 
 
 def test_parse_value() -> None:
@@ -342,8 +343,9 @@ def test_message_is_single_line_for_multiline_toml_error(tmp_path: Path) -> None
 
 PERTURBATIONS = [
     ("dt", 0.0), ("dt", -1e-3), ("actuator.tau_min", 100.0), ("actuator.slope", 0.0), ("nn.n_hidden", 0),
-    ("nnf.n_hidden", 0), ("pend_g", 0.0), ("flex_g", 0.0), ("eps", 0.0), ("m2", 0.0), ("l1", -1.0), ("m1", -1.0),
-    ("law", "lagrange"), ("law", "brunovsky"), ("Kv", [1.0, 2.0, 3.0]), ("nn.S", 1.0), ("KF", [0.0, 0.0, 0.0, 0.0]),
+    ("nnf.n_hidden", 0), ("pendulum.g", 0.0), ("flexible.g", 0.0), ("flexible.eps", 0.0), ("twolink.m2", 0.0),
+    ("twolink.l1", -1.0), ("twolink.m1", -1.0), ("controller.law", "lagrange"), ("controller.law", "brunovsky"),
+    ("controller.Kv", [1.0, 2.0, 3.0]), ("nn.S", 1.0), ("fast.KF", [0.0, 0.0, 0.0, 0.0]), ("actuator.kind", "magic"),
 ]
 
 

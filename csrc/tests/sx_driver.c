@@ -26,35 +26,40 @@ static void defaults(sx_params *p, int plant, int nn_on)
     static const double AF[16] = {0, 0, 1, 0, 0, 0, 0, 1, -2238.1, 13051, 0, 0, 815.7292, -6860.2, 0, 0};
     static const double BF[4] = {0, 0, 3.249, 14.7183};
     static const double KF[4] = {-0.01085, 0.1223, 0.0047, 0.0474};
+    sx_flexible_params *f = &p->flexible;
+    sx_controller_params *c = &p->controller;
+    int i;
     memset(p, 0, sizeof *p);
-    p->plant = plant;
-    p->law = plant == SX_PLANT_TWOLINK ? SX_LAW_LAGRANGE : SX_LAW_BRUNOVSKY;
+    p->plant = (sx_plant_kind)plant;
+    c->law = plant == SX_PLANT_TWOLINK ? SX_LAW_LAGRANGE : SX_LAW_BRUNOVSKY;
     p->dt = 1e-3;
-    p->pend_a = 5; p->pend_b = 2; p->pend_g = 1;
-    p->m1 = 1.8; p->m2 = 2.0; p->l1 = p->l2 = 1.0; p->td_amp[0] = p->td_amp[1] = 2.0; p->td_omega = 1.0;
-    p->flex_d = 0.0091; p->flex_g = 0.4541; p->eps = 0.26;
-    memcpy(p->AF, AF, sizeof AF); memcpy(p->BF, BF, sizeof BF);
-    p->KffT_inv[0] = 1.0511; p->KffT_inv[3] = 0.0657;
-    p->Hff_inv[0] = 0.001386; p->Hff_inv[1] = p->Hff_inv[2] = 0.002637; p->Hff_inv[3] = 0.007235;
-    p->Vfr[0] = -0.042; p->Vfr[1] = 0.337; p->Bf[0] = 3.2497; p->Bf[1] = 14.7183;
+    p->actuator.kind = SX_ACT_SATURATION;
+    p->pendulum.a = 5; p->pendulum.b = 2; p->pendulum.g = 1;
+    p->twolink.m1 = 1.8; p->twolink.m2 = 2.0; p->twolink.l1 = p->twolink.l2 = 1.0;
+    p->twolink.td_amp[0] = p->twolink.td_amp[1] = 2.0; p->twolink.td_omega = 1.0;
+    f->d = 0.0091; f->g = 0.4541; f->eps = 0.26;
+    memcpy(f->AF, AF, sizeof AF); memcpy(f->BF, BF, sizeof BF);
+    f->KffT_inv[0] = 1.0511; f->KffT_inv[3] = 0.0657;
+    f->Hff_inv[0] = 0.001386; f->Hff_inv[1] = f->Hff_inv[2] = 0.002637; f->Hff_inv[3] = 0.007235;
+    f->Vfr[0] = -0.042; f->Vfr[1] = 0.337; f->Bf[0] = 3.2497; f->Bf[1] = 14.7183;
     p->nn.on = nn_on; p->nn.emod = 1; p->bound = 1e6;
+    p->nnf.n_hidden = 1;
     if (plant == SX_PLANT_PENDULUM) {
-        p->act.tau_max = 5; p->act.tau_min = -5; p->act.slope = 1;
-        p->Kv[0] = 10; p->lam[0] = 2; p->lam[1] = 1; p->fhat = 1;
+        p->actuator.tau_max = 5; p->actuator.tau_min = -5; p->actuator.slope = 1;
+        c->Kv[0] = 10; c->lam[0] = 2; c->lam[1] = 1; c->fhat = 1;
         p->nn.n_hidden = 10; p->nn.S = 5; p->nn.k = 1e-4;
     } else if (plant == SX_PLANT_TWOLINK) {
-        p->act.tau_max = 10; p->act.tau_min = -10; p->act.slope = 1;
-        p->Kv[0] = p->Kv[1] = 500; p->lam[0] = p->lam[1] = 10;
+        p->actuator.tau_max = 10; p->actuator.tau_min = -10; p->actuator.slope = 1;
+        c->Kv[0] = c->Kv[1] = 500; c->lam[0] = c->lam[1] = 10;
         p->nn.n_hidden = 40; p->nn.S = 2; p->nn.k = 0.002;
     } else {
-        p->act.tau_max = 2.5; p->act.tau_min = -2.5; p->act.slope = 1;
-        p->Kv[0] = 12; p->lam[0] = 1; p->lam[1] = 1; p->fhat = 1;
+        p->actuator.tau_max = 2.5; p->actuator.tau_min = -2.5; p->actuator.slope = 1;
+        c->Kv[0] = 12; c->lam[0] = 1; c->lam[1] = 1; c->fhat = 1;
         p->nn.n_hidden = 10; p->nn.S = 35; p->nn.k = 0.6;
-        p->fast_on = 1; memcpy(p->KF, KF, sizeof KF); p->robust_F = nn_on; p->epsM = 0.01;
+        p->fast.on = 1; memcpy(p->fast.KF, KF, sizeof KF); p->fast.robust = nn_on; p->fast.epsM = 0.01;
         p->nnf.on = nn_on; p->nnf.emod = 1; p->nnf.n_hidden = 20; p->nnf.S = 0.001; p->nnf.k = 1e-6;
-        p->zeta0[0] = p->zeta0[1] = p->zeta0[2] = p->zeta0[3] = 0.1;
-        p->zeta_hat0[0] = p->zeta_hat0[1] = p->zeta_hat0[2] = p->zeta_hat0[3] = -0.001;
-        p->uF0 = 1.0;
+        for (i = 0; i < 4; i++) { f->zeta0[i] = 0.1; p->fast.zeta_hat0[i] = -0.001; }
+        p->fast.uF0 = 1.0;
     }
 }
 
@@ -133,7 +138,7 @@ int main(void)
         p.dt = -1;
         fails += check(sx_params_check(&p) == SX_E_PARAM, "dt<0", 0, 0);
         defaults(&p, SX_PLANT_PENDULUM, 0);
-        p.act.tau_min = 6;
+        p.actuator.tau_min = 6;
         fails += check(sx_params_check(&p) == SX_E_PARAM, "tau_min>=tau_max", 0, 0);
         defaults(&p, SX_PLANT_PENDULUM, 0);
         p.nn.n_hidden = 0;
@@ -152,7 +157,13 @@ int main(void)
             fails += check(sx_sim_run(&sim, 20001, ref, &sig, &done) == SX_E_DIVERGED && done > 1 && done < 20001,
                            "divergence keeps partial samples", 0, 0);
         }
-        for (i = 0; i <= 8; i++) fails += check(sx_strerror(i) != NULL && strlen(sx_strerror(i)) > 0, "strerror", 0, 0);
+        defaults(&p, SX_PLANT_PENDULUM, 0);
+        p.controller.law = SX_LAW_LAGRANGE; /* the pendulum has no Lagrangian model */
+        fails += check(sx_params_check(&p) == SX_E_LAW, "law needs its model", 0, 0);
+        defaults(&p, SX_PLANT_PENDULUM, 0);
+        p.actuator.kind = (sx_actuator_kind)99;
+        fails += check(sx_params_check(&p) == SX_E_ACTUATOR, "unknown actuator", 0, 0);
+        for (i = 0; i <= 9; i++) fails += check(sx_strerror(i) != NULL && strlen(sx_strerror(i)) > 0, "strerror", 0, 0);
     }
     printf("%d failed\n", fails);
     return fails ? 1 : 0;

@@ -1,50 +1,183 @@
-"""Parameters of one closed loop: the Python mirror of ``sx_params`` (csrc/satexp.h).
+"""Parameters of one closed loop, nested per block: the Python mirror of ``sx_params``.
 
-One :class:`Params` describes one case of one experiment completely: plant,
-actuator, tracking law, NN compensator(s), fast loop, initial conditions and
-horizon.  Both engines (the C core through :mod:`satexp.engines.cbinding` and the numpy
-reference :mod:`satexp.engines.reference`) take the same object, so a spec resolves to
-exactly one thing that is simulated twice.
+One :class:`Params` describes one case of one experiment completely.  It nests
+one table per block of the diagram (Figs. 3.1, 4.1, 6.2), with the same names
+as the C structs of ``csrc/satexp.h`` (the binding fills ``sx_params`` by
+walking its fields, :func:`satexp.engines.cbinding.to_c_params`)::
+
+    Params
+      plant: str             which plant table is live ("pendulum", "twolink", "flexible")
+      dt, t_final, bound, x0
+      pendulum: Pendulum     (3.30)
+      twolink: TwoLink       (4.25), (4.27)
+      flexible: Flexible     Ch. 6, Appendix A's reduced model
+      actuator: Actuator     (1.1)
+      reference: Reference   Figs. 5.4, 5.8
+      controller: Controller the tracking law (3.9) / (4.7) / (6.16)
+      nn: NN                 NN (Ch. 3/4) or NN_R (Ch. 6)
+      fast: FastLoop         (6.30)-(6.35), plants with a fast subsystem
+      nnf: NN                NN_F (Ch. 6)
+
+Every block has its own ``validate``; :meth:`Params.validate` runs them all,
+and every engine entry calls it, so a :class:`Params` built in code gets the
+same one-line errors as a spec.  The sizes of a configuration (:func:`sizes`)
+mirror ``sx_sim_sizes`` and give the state layout both engines use.
 
 Defaults are the numbers of the dissertation; every field names the equation
-or section it comes from.  :func:`defaults` returns the default parameters of a
-plant; the experiment specs in ``experiments/*.toml`` override them.
+or section it comes from.  :func:`defaults` returns the default parameters of
+a plant; the experiment specs override them.
 """
 
 from __future__ import annotations
 
 import dataclasses
 import math
+import os
 from dataclasses import dataclass, field
-from typing import Any
+from typing import Any, ClassVar
 
-PLANTS = ("pendulum", "twolink", "flexible")
-LAWS = ("brunovsky", "lagrange")
+from ..errors import SatexpError
 
-PLANT_CODE = {"pendulum": 1, "twolink": 2, "flexible": 3}
-LAW_CODE = {"brunovsky": 1, "lagrange": 2}
+Errors = list[tuple[list[str], str]]
+"""Violations: (the Params keys involved, most specific first; the message)."""
+
+
+class ParamError(SatexpError):
+    """A :class:`Params` that fails validation: one line naming the key.
+
+    Parameters
+    ----------
+    where : str
+        Where the parameters came from (``"Params"`` when built in code).
+    key : str
+        Dotted Params key, e.g. ``controller.Kv``.
+    message : str
+        What was expected.
+    """
+
+    def __init__(self, where: str, key: str, message: str) -> None:
+        self.where, self.key, self.detail = where, key, message
+        super().__init__(f"{where}: {key}: {message}")
+
+
+# ------------------------------------------------------------------- plants
+@dataclass
+class Pendulum:
+    """Pendulum-type Brunovsky system (3.30): x1' = x2, x2' = -a x1^3 - b x2 + g tau."""
+
+    NJ: ClassVar[int] = 1
+    NX: ClassVar[int] = 2
+    NU: ClassVar[int] = 1
+    NFAST: ClassVar[int] = 0
+    MODELS: ClassVar[tuple[str, ...]] = ("affine",)
+
+    a: float = 5.0  # (3.30)
+    b: float = 2.0  # (3.30)
+    g: float = 1.0  # (3.30): g(x) = 1
+
+    def validate(self, key: str) -> Errors:
+        """Domain checks (the C core's plant check)."""
+        return [([f"{key}.g"], f"{key}.g (input gain g of (3.30)) must be non-zero")] if self.g == 0 else []
+
+
+@dataclass
+class TwoLink:
+    """Planar two-link arm of Sec. 4.4 (4.25), point masses at the link ends; disturbance (4.27)."""
+
+    NJ: ClassVar[int] = 2
+    NX: ClassVar[int] = 4
+    NU: ClassVar[int] = 2
+    NFAST: ClassVar[int] = 0
+    MODELS: ClassVar[tuple[str, ...]] = ("lagrange",)
+
+    m1: float = 1.8  # (4.25)
+    m2: float = 2.0  # (4.25)
+    l1: float = 1.0  # (4.25)
+    l2: float = 1.0  # (4.25)
+    td_amp: list[float] = field(default_factory=lambda: [2.0, 2.0])  # (4.27)
+    td_omega: float = 1.0  # (4.27)
+
+    def validate(self, key: str) -> Errors:
+        """Domain checks (the C core's plant check)."""
+        errs: Errors = []
+        for nm in ("m2", "l1", "l2"):
+            if not getattr(self, nm) > 0:
+                errs.append(([f"{key}.{nm}"], f"{key}.{nm} (4.25) must be > 0, got {getattr(self, nm)!r}"))
+        if not self.m1 >= 0:
+            errs.append(([f"{key}.m1"], f"{key}.m1 (4.25) must be >= 0, got {self.m1!r}"))
+        errs += _length(self.td_amp, 2, f"{key}.td_amp", "tau_d of (4.27)")
+        return errs
+
+
+@dataclass
+class Flexible:
+    """Flexible link of Ch. 6 as Appendix A simulates it: slow (6.6) and fast (6.7) subsystems."""
+
+    NJ: ClassVar[int] = 1
+    NX: ClassVar[int] = 6
+    NU: ClassVar[int] = 2
+    NFAST: ClassVar[int] = 4
+    MODELS: ClassVar[tuple[str, ...]] = ("affine", "lagrange")
+
+    d: float = 0.0091  # Appendix A flexibleR_dyn: qdd = -0.0091 qd + 0.4541 tau
+    g: float = 0.4541  # Appendix A g (= 1/M_rr of (6.45))
+    eps: float = 0.26  # (6.46)
+    AF: list[float] = field(
+        default_factory=lambda: [0, 0, 1, 0, 0, 0, 0, 1, -2238.1, 13051, 0, 0, 815.7292, -6860.2, 0, 0]
+    )  # Appendix A AF[4][4]
+    BF: list[float] = field(default_factory=lambda: [0, 0, 3.249, 14.7183])  # Appendix A BF
+    KffT_inv: list[float] = field(default_factory=lambda: [1.0511, 0, 0, 0.0657])  # Appendix A Kff_tilda_inv
+    Hff_inv: list[float] = field(default_factory=lambda: [0.001386, 0.002637, 0.002637, 0.007235])  # Hff_bar_inv
+    Vfr: list[float] = field(default_factory=lambda: [-0.042, 0.337])  # Appendix A VfrI_bar
+    Bf: list[float] = field(default_factory=lambda: [3.2497, 14.7183])  # Appendix A Bf1_bar
+    zeta0: list[float] = field(default_factory=lambda: [0.1, 0.1, 0.1, 0.1])  # Appendix A xF
+
+    def validate(self, key: str) -> Errors:
+        """Domain checks (the C core's plant check)."""
+        errs: Errors = []
+        if self.g == 0:
+            errs.append(([f"{key}.g"], f"{key}.g (input gain of the slow subsystem) must be non-zero"))
+        if not self.eps > 0:
+            errs.append(([f"{key}.eps"], f"{key}.eps (6.46) must be > 0, got {self.eps!r}"))
+        for name, n in (("AF", 16), ("BF", 4), ("KffT_inv", 4), ("Hff_inv", 4), ("Vfr", 2), ("Bf", 2), ("zeta0", 4)):
+            errs += _length(getattr(self, name), n, f"{key}.{name}", "flexible-link model, Appendix A")
+        return errs
+
+
+PLANT_TYPES: dict[str, type] = {"pendulum": Pendulum, "twolink": TwoLink, "flexible": Flexible}
+"""Plant kind -> its parameter table (the attribute of :class:`Params` of the same name)."""
+PLANTS = tuple(PLANT_TYPES)
+
+
+# ----------------------------------------------------------------- actuator
+ACTUATORS = ("saturation",)
 
 
 @dataclass
 class Actuator:
-    """Saturation (1.1) with limits tau_min < tau_max and slope m."""
+    """The actuator block.  ``kind = "saturation"``: (1.1) with limits tau_min < tau_max and slope m."""
 
+    kind: str = "saturation"
     tau_max: float = 5.0  # (3.31)
     tau_min: float = -5.0  # (3.31)
     slope: float = 1.0  # m, (1.1)
 
+    def validate(self, key: str) -> Errors:
+        """Domain checks (the C core's actuator check)."""
+        errs: Errors = []
+        if self.kind not in ACTUATORS:
+            return [([f"{key}.kind"], f"{key}.kind must be one of {', '.join(ACTUATORS)}, got {self.kind!r}")]
+        if not self.tau_min < self.tau_max:
+            errs.append(([f"{key}.tau_min", f"{key}.tau_max"],
+                         f"{key}.tau_min must be < {key}.tau_max (1.1), got tau_min={self.tau_min!r} "
+                         f">= tau_max={self.tau_max!r}"))
+        if not self.slope > 0:
+            errs.append(([f"{key}.slope"], f"{key}.slope m must be > 0 (1.1), got {self.slope!r}"))
+        return errs
 
-@dataclass
-class NN:
-    """Two-layer NN (2.6) with fixed first layer and tuned second layer."""
 
-    on: bool = False  # NN output fed forward (3.11)/(4.10)/(6.19)/(6.30) and tuned
-    emod: bool = True  # e-modification term of (3.18)/(4.15)/(6.23)/(6.35)
-    n_hidden: int = 10  # L, Sec. 3.5
-    S: float = 5.0  # learning rate S (3.32); Gamma for NN_F (6.49)
-    k: float = 1e-4  # e-mod gain k (3.32); h for NN_F (6.49)
-    v_range: tuple[float, float] = (-1.0, 1.0)  # V ~ U(v_range), Sec. 3.5
-    v0_range: tuple[float, float] = (-15.0, 15.0)  # v0 ~ U(v0_range), Sec. 3.5
+# ---------------------------------------------------------------- reference
+REFERENCE_KINDS = ("sine", "bangbang")
 
 
 @dataclass
@@ -63,109 +196,420 @@ class Reference:
     theta_f: float = 1.0
     T: float = 2.0
 
+    def validate(self, key: str, nj: int) -> Errors:
+        """Domain checks; ``nj`` joints."""
+        if self.kind not in REFERENCE_KINDS:
+            return [([f"{key}.kind"], f"{key}.kind must be one of {', '.join(REFERENCE_KINDS)}, got {self.kind!r}")]
+        errs: Errors = []
+        if self.kind == "sine":
+            errs += _length(self.amp, nj, f"{key}.amp", "one per joint", also="plant")
+            errs += _length(self.phase, nj, f"{key}.phase", "one per joint", also="plant")
+        if self.kind == "bangbang" and not self.T > 0:
+            errs.append(([f"{key}.T"], f"{key}.T must be > 0, got {self.T!r}"))
+        return errs
+
+
+# --------------------------------------------------------------- controller
+LAWS: dict[str, str] = {"brunovsky": "affine", "lagrange": "lagrange"}
+"""Tracking law -> the plant model it needs (the plant table's ``MODELS``)."""
+
+
+@dataclass
+class Controller:
+    """The tracking law: Brunovsky (3.3)-(3.9) or the filtered-error law (4.2)-(4.7)/(6.12)-(6.16)."""
+
+    law: str = "brunovsky"
+    Kv: list[float] = field(default_factory=lambda: [10.0])  # Sec. 3.5
+    lam: list[float] = field(default_factory=lambda: [2.0, 1.0])  # K = [2, 1], Sec. 3.5
+    fhat: bool = True  # Sec. 3.5: fhat = f (the plant's model)
+    robust: bool = False  # Sec. 3.5: v = 0
+    fM: float = 0.0  # bound of the robust term (3.17)/(4.14)/(6.22)
+    tauM: float = 0.0  # (4.14)
+    open_loop: bool = False  # u = the plant's inverse dynamics along the reference
+
+    def validate(self, key: str, plant: str, nj: int) -> Errors:
+        """Domain checks; the law must be available for ``plant``."""
+        if self.law not in LAWS:
+            return [([f"{key}.law"], f"{key}.law must be one of {', '.join(LAWS)}, got {self.law!r}")]
+        ptype = PLANT_TYPES[plant]
+        ok = [lw for lw, m in LAWS.items() if m in ptype.MODELS and (lw != "brunovsky" or ptype.NJ == 1)]
+        if self.law not in ok:
+            return [([f"{key}.law", "plant"],
+                     f"{key}.law {self.law!r} is not available for plant {plant!r} (use {' or '.join(ok)})")]
+        errs = _length(self.Kv, nj, f"{key}.Kv", f"one per joint of plant {plant!r}", also="plant")
+        if self.law == "brunovsky":
+            errs += _length(self.lam, 2, f"{key}.lam", "K = [k1, 1] of (3.4)")
+            if len(self.lam) == 2 and self.lam[1] != 1.0:
+                errs.append(([f"{key}.lam"], f"{key}.lam[1] must be 1 for the Brunovsky law (K = [k1, 1], (3.4)), "
+                              f"got {self.lam[1]!r}"))
+        else:
+            errs += _length(self.lam, nj, f"{key}.lam", f"Lambda = diag, one per joint (4.3) of plant {plant!r}",
+                            also="plant")
+        for nm in ("fM", "tauM"):
+            if not getattr(self, nm) >= 0:
+                errs.append(([f"{key}.{nm}"], f"{key}.{nm} (robust-term bound) must be >= 0, got {getattr(self, nm)!r}"))
+        return errs
+
+
+@dataclass
+class NN:
+    """Two-layer NN (2.6) with fixed first layer and tuned second layer."""
+
+    on: bool = False  # NN output fed forward (3.11)/(4.10)/(6.19)/(6.30) and tuned
+    emod: bool = True  # e-modification term of (3.18)/(4.15)/(6.23)/(6.35)
+    n_hidden: int = 10  # L, Sec. 3.5
+    S: float = 5.0  # learning rate S (3.32); Gamma for NN_F (6.49)
+    k: float = 1e-4  # e-mod gain k (3.32); h for NN_F (6.49)
+    v_range: tuple[float, float] = (-1.0, 1.0)  # V ~ U(v_range), Sec. 3.5
+    v0_range: tuple[float, float] = (-15.0, 15.0)  # v0 ~ U(v0_range), Sec. 3.5
+
+    def validate(self, key: str) -> Errors:
+        """Domain checks."""
+        errs: Errors = []
+        if not self.n_hidden >= 1:
+            errs.append(([f"{key}.n_hidden"], f"{key}.n_hidden (hidden layer size L) must be >= 1, got {self.n_hidden}"))
+        if not self.S >= 0:
+            errs.append(([f"{key}.S"], f"{key}.S (learning rate) must be >= 0, got {self.S!r}"))
+        if not self.k >= 0:
+            errs.append(([f"{key}.k"], f"{key}.k (e-modification gain) must be >= 0, got {self.k!r}"))
+        for rk in ("v_range", "v0_range"):
+            r = getattr(self, rk)
+            if len(r) != 2:
+                errs.append(([f"{key}.{rk}"], f"{key}.{rk} must be [low, high], got {list(r)!r}"))
+            elif not r[0] <= r[1]:
+                errs.append(([f"{key}.{rk}"], f"{key}.{rk} must be [low, high] with low <= high, got [{r[0]}, {r[1]}]"))
+        return errs
+
+
+FAST_ERRS = ("zeta", "zeta_tilde")
+
+
+@dataclass
+class FastLoop:
+    """Fast loop of the composite controller (6.30)-(6.35), for plants with a fast subsystem."""
+
+    on: bool = False  # apply u_F = -K_F zeta - NN_F - v_F (6.30); off: u_F = 0
+    KF: list[float] = field(default_factory=lambda: [0.0] * 4)  # K_F of (6.30)
+    robust: bool = False  # robust term (6.34)
+    epsM: float = 0.0  # its bound (6.34)
+    err: str = "zeta"  # learning signal of (6.35): "zeta" (the text) or "zeta_tilde" (Appendix A)
+    zeta_hat0: list[float] = field(default_factory=lambda: [-0.001] * 4)  # Appendix A xFE
+    uF0: float = 1.0  # Appendix A uF[0][0] = 1: u_F before t = 0 (NN_F input)
+
+    def validate(self, key: str) -> Errors:
+        """Domain checks."""
+        errs: Errors = []
+        if self.err not in FAST_ERRS:
+            errs.append(([f"{key}.err"], f"{key}.err must be one of {', '.join(FAST_ERRS)} (learning signal of "
+                          f"(6.35)), got {self.err!r}"))
+        if not self.epsM >= 0:
+            errs.append(([f"{key}.epsM"], f"{key}.epsM (robust-term bound of (6.34)) must be >= 0, got {self.epsM!r}"))
+        errs += _length(self.KF, 4, f"{key}.KF", "K_F of (6.30)")
+        errs += _length(self.zeta_hat0, 4, f"{key}.zeta_hat0", "estimator state, Appendix A xFE")
+        return errs
+
+
+# ------------------------------------------------------------------- Params
+MAX_BYTES_DEFAULT = 4 << 30
+ENV_MAX_BYTES = "SATEXP_MAX_BYTES"
+
 
 @dataclass
 class Params:
-    """Every number of one closed loop (mirror of ``sx_params``)."""
+    """Every number of one closed loop (mirror of ``sx_params``), nested per block."""
 
     plant: str = "pendulum"
-    law: str = "brunovsky"
     dt: float = 1e-3  # Sec. 3.5, Appendix A time_step
     t_final: float = 20.0  # horizon [s]
+    bound: float = 1e6  # divergence bound on |plant state|; <= 0 disables
+    x0: list[float] = field(default_factory=lambda: [0.0, 0.0])  # initial [q, q'] (Sec. 3.5: [0, 0])
+    pendulum: Pendulum = field(default_factory=Pendulum)
+    twolink: TwoLink = field(default_factory=TwoLink)
+    flexible: Flexible = field(default_factory=Flexible)
     actuator: Actuator = field(default_factory=Actuator)
     reference: Reference = field(default_factory=Reference)
-
-    # pendulum (3.30): x2' = -a x1^3 - b x2 + g tau
-    pend_a: float = 5.0
-    pend_b: float = 2.0
-    pend_g: float = 1.0
-    # two-link arm (4.25), disturbance (4.27)
-    m1: float = 1.8
-    m2: float = 2.0
-    l1: float = 1.0
-    l2: float = 1.0
-    td_amp: list[float] = field(default_factory=lambda: [2.0, 2.0])
-    td_omega: float = 1.0
-    # flexible link, Appendix A
-    flex_d: float = 0.0091  # flexibleR_dyn: qdd = -0.0091 qd + 0.4541 tau
-    flex_g: float = 0.4541
-    eps: float = 0.26  # (6.46)
-    AF: list[float] = field(
-        default_factory=lambda: [0, 0, 1, 0, 0, 0, 0, 1, -2238.1, 13051, 0, 0, 815.7292, -6860.2, 0, 0]
-    )
-    BF: list[float] = field(default_factory=lambda: [0, 0, 3.249, 14.7183])
-    KffT_inv: list[float] = field(default_factory=lambda: [1.0511, 0, 0, 0.0657])
-    Hff_inv: list[float] = field(default_factory=lambda: [0.001386, 0.002637, 0.002637, 0.007235])
-    Vfr: list[float] = field(default_factory=lambda: [-0.042, 0.337])
-    Bf: list[float] = field(default_factory=lambda: [3.2497, 14.7183])
-
-    # initial conditions
-    x0: list[float] = field(default_factory=lambda: [0.0, 0.0])
-    zeta0: list[float] = field(default_factory=lambda: [0.1, 0.1, 0.1, 0.1])  # Appendix A xF
-    zeta_hat0: list[float] = field(default_factory=lambda: [-0.001] * 4)  # Appendix A xFE
-    uF0: float = 1.0  # Appendix A uF[0][0] = 1
-
-    # tracking loop
-    Kv: list[float] = field(default_factory=lambda: [10.0])  # Sec. 3.5
-    lam: list[float] = field(default_factory=lambda: [2.0, 1.0])  # K = [2, 1], Sec. 3.5
-    fhat: bool = True  # Sec. 3.5: fhat = f
-    robust: bool = False  # Sec. 3.5: v = 0
-    fM: float = 0.0
-    tauM: float = 0.0
+    controller: Controller = field(default_factory=Controller)
     nn: NN = field(default_factory=NN)
-
-    # fast loop (flexible only)
-    fast_on: bool = False
-    KF: list[float] = field(default_factory=lambda: [0.0] * 4)
-    robust_F: bool = False
-    epsM: float = 0.0
-    fast_err: str = "zeta"  # "zeta" (6.35 text) or "zeta_tilde" (Appendix A)
+    fast: FastLoop = field(default_factory=FastLoop)
     nnf: NN = field(default_factory=lambda: NN(n_hidden=20, S=0.001, k=1e-6, v0_range=(-15.0, 16.0)))
-
-    open_loop: bool = False
-    bound: float = 1e6  # divergence bound on |state|
 
     # ----------------------------------------------------------- derived sizes
     @property
+    def plant_type(self) -> type:
+        """The live plant table's class (sizes, models)."""
+        return PLANT_TYPES[self.plant]
+
+    @property
     def nj(self) -> int:
         """Number of joints / tracked outputs."""
-        return 2 if self.plant == "twolink" else 1
+        return int(self.plant_type.NJ)
+
+    @property
+    def ny(self) -> int:
+        """Tracked states [q, q'] = 2 nj: the width of x, xd and e."""
+        return 2 * self.nj
 
     @property
     def nx(self) -> int:
-        """Number of plant states (slow states for the flexible link)."""
-        return 2 * self.nj
+        """Number of plant states (the flexible link: [q_r, q_r', zeta])."""
+        return int(self.plant_type.NX)
+
+    @property
+    def nfast(self) -> int:
+        """Fast states of the plant (4 for the flexible link, else 0)."""
+        return int(self.plant_type.NFAST)
 
     @property
     def nn_in(self) -> int:
         """NN input size: [x_d, e] (3.13), [q_d, qd_d, e, e_dot] (4.11), (6.20)."""
-        return 2 * self.nx
+        return 2 * self.ny
 
     @property
     def nnf_in(self) -> int:
         """NN_F input size: [zeta, zeta_tilde, u_F(previous sample)], Appendix A x_NNF."""
-        return 9 if self.plant == "flexible" else 0
+        return 9 if self.nfast else 0
 
     @property
     def n_samples(self) -> int:
         """Samples t = k dt, k = 0..round(t_final/dt)."""
         return round(self.t_final / self.dt) + 1
 
+    # --------------------------------------------------------------- checks
+    def errors(self) -> Errors:
+        """Every violation of every block (empty when valid); see :func:`check_params`."""
+        return check_params(self)
+
+    def validate(self, where: str = "Params") -> Params:
+        """Raise :class:`ParamError` (one line naming the key) unless valid; return self.
+
+        Parameters
+        ----------
+        where : str
+            Shown before the key (``"Params"`` for parameters built in code).
+
+        Raises
+        ------
+        ParamError
+        """
+        errs = check_params(self)
+        if errs:
+            paths, msg = errs[0]
+            raise ParamError(where, paths[0], _strip_key(msg, paths[0]))
+        return self
+
     def to_dict(self) -> dict[str, Any]:
         """Plain-dict form (resolved spec), JSON/TOML friendly."""
         return dataclasses.asdict(self)
 
     def replace(self, **kw: Any) -> Params:
-        """Copy with fields replaced (deep for nested dataclasses)."""
+        """Copy with fields replaced (a nested table may be given as a dict of its fields)."""
         d = self.to_dict()
-        d.update(kw)
+        for k, v in kw.items():
+            if isinstance(v, dict) and isinstance(d.get(k), dict):
+                d[k].update(v)
+            elif dataclasses.is_dataclass(v) and not isinstance(v, type):
+                d[k] = dataclasses.asdict(v)
+            else:
+                d[k] = v
         return from_dict(d)
 
 
+def _strip_key(msg: str, key: str) -> str:
+    """Messages start with their key for the spec's blame; drop it when the caller prints the key."""
+    return msg[len(key) + 1:].lstrip() if msg.startswith(key + " ") else msg
+
+
+def _length(v: list[Any], n: int, key: str, why: str, also: str = "") -> Errors:
+    paths = [key, also] if also else [key]
+    if not isinstance(v, (list, tuple)):
+        return [(paths, f"{key} must be a list of {n} numbers ({why})")]
+    return [] if len(v) == n else [(paths, f"{key} must have {n} entries ({why}), got {len(v)}")]
+
+
+def check_params(p: Params) -> Errors:
+    """Domain checks of a :class:`Params`: every block's ``validate``, then the sizes.
+
+    Parameters
+    ----------
+    p : Params
+
+    Returns
+    -------
+    list of (paths, message)
+        Every violation; ``paths`` are the Params keys involved, most specific
+        first.  Empty when ``p`` is valid.
+    """
+    if p.plant not in PLANT_TYPES:
+        return [(["plant"], f"plant must be one of {', '.join(PLANTS)}, got {p.plant!r}")]
+    law = p.controller.validate("controller", p.plant, p.nj)
+    if law and law[0][0][0] == "controller.law":  # unknown, or not available for this plant: nothing else fits
+        return law[:1]
+    errs: Errors = []
+    if not p.dt > 0:
+        errs.append((["dt"], f"dt must be > 0, got {p.dt!r}"))
+    if not p.t_final > 0:
+        errs.append((["t_final"], f"t_final must be > 0, got {p.t_final!r}"))
+    if math.isnan(p.bound):
+        errs.append((["bound"], "bound must be a number (<= 0 disables the divergence check)"))
+    errs += law
+    errs += _length(p.x0, p.ny, "x0", f"initial [q, q'] of plant {p.plant!r}", also="plant")
+    errs += getattr(p, p.plant).validate(p.plant)
+    errs += p.actuator.validate("actuator")
+    errs += p.reference.validate("reference", p.nj)
+    errs += p.nn.validate("nn")
+    errs += p.fast.validate("fast")
+    errs += p.nnf.validate("nnf")
+    if not p.nfast:
+        if p.fast.on:
+            errs.append((["fast.on", "plant"], f"fast.on applies to plants with a fast subsystem ('flexible'), "
+                         f"not {p.plant!r}"))
+        if p.nnf.on:
+            errs.append((["nnf.on", "plant"], f"nnf.on applies to plants with a fast subsystem ('flexible'), "
+                         f"not {p.plant!r}"))
+    if not errs:
+        errs += size_errors(p)
+    return errs
+
+
+# ---------------------------------------------------------------- sizes
+@dataclass(frozen=True)
+class Sizes:
+    """Sizes and state layout of a configuration: the mirror of ``sx_sizes`` (same names, same rule).
+
+    Continuous state ``[plant (nx) | controller (nxc) | W (nw) | WF (nwf)]``;
+    RK4 integrates the first ``nrk`` entries.
+    """
+
+    nj: int
+    ny: int
+    nx: int
+    nu: int
+    nfast: int
+    nxc: int
+    nact: int
+    nn_in: int
+    nnf_in: int
+    nw: int
+    nwf: int
+    off_c: int
+    off_W: int
+    off_WF: int
+    nrk: int
+    nstate: int
+    nref: int
+    work_len: int
+
+
+ACTUATOR_NSTATE = {"saturation": 0}
+"""Actuator kind -> state doubles per channel (mirror of the C ops tables)."""
+
+
+def sizes(p: Params) -> Sizes:
+    """The sizes of ``p``'s configuration, by the rule of ``sx_sim_sizes``.
+
+    Parameters
+    ----------
+    p : Params
+
+    Returns
+    -------
+    Sizes
+    """
+    pt = p.plant_type
+    nj, nx, nu, nfast = pt.NJ, pt.NX, pt.NU, pt.NFAST
+    ny = 2 * nj
+    nxc = 4 if nfast else 0
+    nact = ACTUATOR_NSTATE.get(p.actuator.kind, 0) * nu
+    nw = (p.nn.n_hidden + 1) * nj
+    nwf = p.nnf.n_hidden + 1 if nfast else 0
+    off_c = nx
+    off_W = off_c + nxc
+    off_WF = off_W + nw
+    nstate = off_WF + nwf
+    work = nstate + 3 * off_W + (p.nn.n_hidden + 1) + (p.nnf.n_hidden + 1 if nfast else 0) + nact
+    return Sizes(nj=nj, ny=ny, nx=nx, nu=nu, nfast=nfast, nxc=nxc, nact=nact, nn_in=2 * ny, nnf_in=9 if nfast else 0,
+                 nw=nw, nwf=nwf, off_c=off_c, off_W=off_W, off_WF=off_WF, nrk=off_W, nstate=nstate, nref=3 * nj,
+                 work_len=work)
+
+
+def signal_width(p: Params) -> int:
+    """Doubles written per sample into the signal columns (every signal, plus t)."""
+    z = sizes(p)
+    base = 1 + 3 * z.ny + 8 * z.nj + 1 + z.nw  # t, x xd e, r w v u tau delta nn_out tau_needed, ||W||, W
+    fast = (3 * 4 + 3 * 2 + 7 + z.nwf) if z.nfast else 0
+    return base + fast
+
+
+def max_bytes() -> int:
+    """The size limit of one run's signals: ``$SATEXP_MAX_BYTES`` (e.g. ``8G``) or 4 GiB."""
+    text = os.environ.get(ENV_MAX_BYTES, "").strip()
+    if not text:
+        return MAX_BYTES_DEFAULT
+    try:
+        return parse_bytes(text)
+    except ValueError:
+        raise SatexpError(f"${ENV_MAX_BYTES}={text!r}: expected a size such as 8G, 500M or 1e9") from None
+
+
+def parse_bytes(text: str) -> int:
+    """``"8G"``, ``"500M"``, ``"64k"``, ``"1e9"`` -> bytes (binary units)."""
+    t = text.strip().upper().removesuffix("B").removesuffix("I")
+    mult = {"K": 1 << 10, "M": 1 << 20, "G": 1 << 30, "T": 1 << 40}
+    m = 1
+    if t and t[-1] in mult:
+        m, t = mult[t[-1]], t[:-1]
+    v = float(t)
+    if not math.isfinite(v) or v <= 0:
+        raise ValueError(text)
+    return int(v * m)
+
+
+def estimate_bytes(p: Params) -> int:
+    """Memory one case needs before anything is allocated: the signal columns and reference rows."""
+    n = p.n_samples
+    z = sizes(p)
+    return 8 * n * (signal_width(p) + z.nref) + 8 * z.work_len
+
+
+def _human(b: float) -> str:
+    for unit in ("B", "KiB", "MiB", "GiB", "TiB"):
+        if b < 1024 or unit == "TiB":
+            return f"{b:.3g} {unit}"
+        b /= 1024
+    return f"{b:.3g} TiB"  # pragma: no cover
+
+
+def size_errors(p: Params) -> Errors:
+    """The run is refused, before any allocation, when its estimate passes :func:`max_bytes`."""
+    if not (p.dt > 0 and p.t_final > 0) or p.t_final / p.dt > 1e12:
+        return [(["t_final", "dt"], f"t_final/dt = {p.t_final / p.dt:.3g} samples is not a usable horizon")]
+    need = estimate_bytes(p)
+    lim = max_bytes()
+    if need <= lim:
+        return []
+    return [(["t_final", "dt", "nn.n_hidden"],
+             f"this case needs about {_human(need)} of memory ({p.n_samples} samples x {signal_width(p)} signal "
+             f"columns; about the same again on disk), above the limit of {_human(lim)}; shorten t_final, raise dt, "
+             f"or raise the limit with {ENV_MAX_BYTES}={_human(need * 1.1).replace(' ', '').replace('iB', '')}")]
+
+
+# ------------------------------------------------------------ from a dict
+_NESTED: dict[str, type] = {
+    "pendulum": Pendulum, "twolink": TwoLink, "flexible": Flexible, "actuator": Actuator,
+    "reference": Reference, "controller": Controller, "nn": NN, "fast": FastLoop, "nnf": NN,
+}
+
+
 def from_dict(d: dict[str, Any]) -> Params:
-    """Build :class:`Params` from its :meth:`Params.to_dict` form."""
+    """Build :class:`Params` from its :meth:`Params.to_dict` form.
+
+    Raises
+    ------
+    TypeError
+        An unknown key (the spec layer reports it first, with its file).
+    """
     d = dict(d)
-    for key, cls in (("actuator", Actuator), ("reference", Reference), ("nn", NN), ("nnf", NN)):
+    for key, cls in _NESTED.items():
         if key in d and isinstance(d[key], dict):
             sub = dict(d[key])
             for rk in ("v_range", "v0_range"):
@@ -193,29 +637,21 @@ def defaults(plant: str) -> Params:
     if plant == "twolink":
         return Params(
             plant="twolink",
-            law="lagrange",
             t_final=20.0,
-            actuator=Actuator(10.0, -10.0, 1.0),  # (4.26)
+            actuator=Actuator("saturation", 10.0, -10.0, 1.0),  # (4.26)
             reference=Reference(kind="sine", amp=[1.0, 1.0], omega=1.0, phase=[0.0, math.pi / 2]),
             x0=[0.0, 0.0, 0.0, 0.0],
-            Kv=[500.0, 500.0],
-            lam=[10.0, 10.0],
-            fhat=False,  # Sec. 4.4: fhat = 0
+            controller=Controller(law="lagrange", Kv=[500.0, 500.0], lam=[10.0, 10.0], fhat=False),  # Sec. 4.4
             nn=NN(n_hidden=40, S=2.0, k=0.002),  # (4.28)
         )
     if plant == "flexible":
         return Params(
             plant="flexible",
-            law="brunovsky",
             t_final=18.0,  # Appendix A tfinal
-            actuator=Actuator(2.5, -2.5, 1.0),  # (6.47)
-            Kv=[12.0],  # Sec. 6.6.1
-            lam=[1.0, 1.0],  # Sec. 6.6.1
-            fhat=True,  # Appendix A: Fhat = -0.0091 x2 (= f)
+            actuator=Actuator("saturation", 2.5, -2.5, 1.0),  # (6.47)
+            controller=Controller(law="brunovsky", Kv=[12.0], lam=[1.0, 1.0], fhat=True),  # Sec. 6.6.1, Appendix A
             nn=NN(n_hidden=10, S=35.0, k=0.6, v0_range=(-20.0, 20.0)),  # (6.48), Sec. 6.6
-            fast_on=True,
-            KF=[-0.01085, 0.1223, 0.0047, 0.0474],  # Sec. 6.6.1
-            epsM=0.01,  # (6.49)
+            fast=FastLoop(on=True, KF=[-0.01085, 0.1223, 0.0047, 0.0474], epsM=0.01),  # Sec. 6.6.1, (6.49)
             nnf=NN(n_hidden=20, S=0.001, k=1e-6, v0_range=(-15.0, 16.0)),  # (6.49), Sec. 6.6
         )
     raise ValueError(f"unknown plant {plant!r}; expected one of {PLANTS}")
@@ -228,13 +664,11 @@ def appendix_flexible() -> Params:
     zeroed), K_F = [KpF, KdF], NN_F v0 in [-15, 15].  See docs/fidelity.md.
     """
     p = defaults("flexible")
-    p.Kv = [10.0]
-    p.lam = [2.0, 1.0]
+    p.controller = Controller(law="brunovsky", Kv=[10.0], lam=[2.0, 1.0], fhat=True, fM=1.5)
     p.nn = NN(on=False, n_hidden=10, S=20.0, k=2.0, v0_range=(-20.0, 20.0))
-    p.fM = 1.5
-    p.KF = [-0.18479716427186, 1.12229191902755, 0.04679366635748, 0.47433958126960]
+    p.fast = FastLoop(on=True, KF=[-0.18479716427186, 1.12229191902755, 0.04679366635748, 0.47433958126960],
+                      epsM=0.01, err="zeta_tilde")
     p.nnf = NN(on=False, n_hidden=20, S=18.0, k=0.2, v0_range=(-15.0, 15.0))
-    p.fast_err = "zeta_tilde"
     return p
 
 

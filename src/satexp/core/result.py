@@ -45,8 +45,8 @@ class SimResult:
 def divergence_message(p: Params, n_done: int, state: np.ndarray) -> str:
     """One line: when the run diverged and the plant state at that moment."""
     t = n_done * p.dt
-    x = np.array2string(state[: p.nx], precision=4, separator=", ")
+    x = np.array2string(state[: p.ny], precision=4, separator=", ")
     extra = ""
-    if p.plant == "flexible":
-        extra = ", zeta = " + np.array2string(state[p.nx : p.nx + 4], precision=4, separator=", ")
+    if p.nfast:
+        extra = ", zeta = " + np.array2string(state[p.ny : p.ny + p.nfast], precision=4, separator=", ")
     return f"diverged at t = {t:.3f} s (bound {p.bound:g}): x = {x}{extra}"

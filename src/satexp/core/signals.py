@@ -78,12 +78,14 @@ def catalogue(p: Params) -> list[SignalInfo]:
         SignalInfo("u", "controller", "u", tuple(f"u{i}" for i in j), tu, "command u = w - NN (3.11)/(4.10)/(6.19)"),
         SignalInfo("tau", "actuator", "tau", tuple(f"tau{i}" for i in j), tu, "actuator output tau = sat(u) (1.1)"),
         SignalInfo("delta", "actuator", "delta", tuple(f"delta{i}" for i in j), tu, "delta = tau - u (1.2)"),
+        SignalInfo("tau_needed", "reference", "tau_needed", tuple(f"tau_needed{i}" for i in j), tu,
+                   "torque the reference needs: the plant's inverse dynamics along x_d, with the known disturbance"),
         SignalInfo("nn_out", "nn", "output", tuple(f"nn{i}" for i in j), tu, "NN output W^T sigma (3.13)/(4.11)/(6.20)"),
         SignalInfo("nn_wnorm", "nn", "weight_norm", ("||W||_F",), "1", "Frobenius norm of W (2.2)"),
         SignalInfo("nn_W", "nn", "weights", tuple(f"W[{i},{k}]" for i in range(p.nn.n_hidden + 1) for k in range(nj)),
                    "1", "second-layer weights W, row-major [(L+1) x nj]"),
     ]
-    if p.plant == "flexible":
+    if p.nfast:
         nwf = p.nnf.n_hidden + 1
         z = ("zeta1_1", "zeta1_2", "zeta2_1", "zeta2_2")
         out += [
@@ -108,6 +110,6 @@ def catalogue(p: Params) -> list[SignalInfo]:
     return out
 
 
-SIGNAL_NAMES_BASE = ("x", "xd", "e", "r", "w", "v", "u", "tau", "delta", "nn_out", "nn_wnorm", "nn_W")
+SIGNAL_NAMES_BASE = ("x", "xd", "e", "r", "w", "v", "u", "tau", "delta", "tau_needed", "nn_out", "nn_wnorm", "nn_W")
 SIGNAL_NAMES_FAST = ("zeta", "zeta_hat", "zeta_tilde", "xi_bar", "qf", "qf_dot", "w_F", "v_F", "u_F",
                      "tau_F", "delta_F", "nnf_out", "nnf_wnorm", "nnf_W")

@@ -40,6 +40,9 @@ def simulate(p: Params, w: Weights, engine: str = "c") -> SimResult:
         Every signal of :func:`satexp.core.signals.catalogue`; on divergence the
         samples computed so far, ``status="diverged"`` and a message.
     """
+    if engine not in ENGINES:
+        raise ValueError(f"unknown engine {engine!r}; expected one of {ENGINES}")
+    p.validate()  # one-line ParamError, before anything is allocated
     ref = reference_rows(p)
     if engine == "c":
         return CoreSim(p, w).run(ref)

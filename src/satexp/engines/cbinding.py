@@ -14,7 +14,7 @@ from typing import Any
 
 import numpy as np
 
-from ..core.params import LAW_CODE, PLANT_CODE, Params
+from ..core.params import Params
 from ..core.result import SimResult, divergence_message
 from ..core.signals import SIGNAL_NAMES_BASE, SIGNAL_NAMES_FAST, catalogue
 from ..core.weights import Weights
@@ -78,13 +78,52 @@ def _wptr(a: np.ndarray) -> Any:
     return ffi.cast("double *", ffi.from_buffer(a, require_writable=True))
 
 
-def _fill(dst: Any, values: list[float] | tuple[float, ...], n: int) -> None:
-    for i in range(min(n, len(values))):
-        dst[i] = float(values[i])
+def _enum_value(ctype: Any, value: Any, key: str) -> int:
+    """The enumerator of ``ctype`` whose name ends with ``_<VALUE>``: ``"twolink"`` -> SX_PLANT_TWOLINK."""
+    want = f"_{str(value).upper()}"
+    hits = [v for name, v in ctype.relements.items() if name.endswith(want)]
+    if len(hits) != 1:
+        raise ValueError(f"{key}: {value!r} is not a {ctype.cname} of the C core "
+                         f"(has {', '.join(sorted(ctype.relements))})")
+    return int(hits[0])
+
+
+def _fill_struct(dst: Any, src: Any, ctype: Any, key: str) -> None:
+    """Fill the cffi struct ``dst`` of type ``ctype`` from the dataclass ``src``, field by field.
+
+    Every C field must exist on the Python side under the same name (the
+    Python-only fields, such as the horizon or the weight ranges, are not
+    sent).  Arrays are C arrays of a fixed length; a Python list may be
+    shorter only where the validated configuration uses fewer entries (the
+    per-joint gains of a one-joint plant): the unused tail stays zero.
+    """
+    for name, f in ctype.fields:
+        full = f"{key}.{name}" if key else name
+        if not hasattr(src, name):
+            raise TypeError(f"sx_params field {full} has no Python counterpart in {type(src).__name__}")
+        val = getattr(src, name)
+        t = f.type
+        if t.kind == "struct":
+            _fill_struct(getattr(dst, name), val, t, full)
+        elif t.kind == "array":
+            vals = list(val)
+            if len(vals) > t.length:
+                raise ValueError(f"{full}: {len(vals)} entries do not fit the C core's {t.length}")
+            arr = getattr(dst, name)
+            for i, v in enumerate(vals):
+                arr[i] = float(v)
+        elif t.kind == "enum":
+            setattr(dst, name, _enum_value(t, val, full))
+        elif t.kind == "primitive" and t.cname == "int":
+            setattr(dst, name, int(val))
+        elif t.kind == "primitive" and t.cname == "double":
+            setattr(dst, name, float(val))
+        else:  # pragma: no cover - a new C field type needs a rule here
+            raise TypeError(f"sx_params field {full}: no rule for C type {t.cname}")
 
 
 def to_c_params(p: Params) -> Any:
-    """Fill an ``sx_params`` struct (cffi) from :class:`Params`.
+    """Validate :class:`Params` and fill an ``sx_params`` struct (cffi), derived from the C type.
 
     Parameters
     ----------
@@ -93,41 +132,17 @@ def to_c_params(p: Params) -> Any:
     Returns
     -------
     cdata ``sx_params *``
+
+    Raises
+    ------
+    satexp.core.params.ParamError
+        One line naming the key (the same error the reference engine gives).
     """
     if lib is None:
         raise RuntimeError(f"the C core is not built; run `make` ({_IMPORT_ERROR})")
+    p.validate()
     c = ffi.new("sx_params *")
-    c.plant = PLANT_CODE[p.plant]
-    c.law = LAW_CODE[p.law]
-    c.dt = p.dt
-    c.act.tau_max, c.act.tau_min, c.act.slope = p.actuator.tau_max, p.actuator.tau_min, p.actuator.slope
-    c.pend_a, c.pend_b, c.pend_g = p.pend_a, p.pend_b, p.pend_g
-    c.m1, c.m2, c.l1, c.l2 = p.m1, p.m2, p.l1, p.l2
-    _fill(c.td_amp, p.td_amp, 2)
-    c.td_omega = p.td_omega
-    c.flex_d, c.flex_g, c.eps = p.flex_d, p.flex_g, p.eps
-    _fill(c.AF, p.AF, 16)
-    _fill(c.BF, p.BF, 4)
-    _fill(c.KffT_inv, p.KffT_inv, 4)
-    _fill(c.Hff_inv, p.Hff_inv, 4)
-    _fill(c.Vfr, p.Vfr, 2)
-    _fill(c.Bf, p.Bf, 2)
-    _fill(c.x0, p.x0, 4)
-    _fill(c.zeta0, p.zeta0, 4)
-    _fill(c.zeta_hat0, p.zeta_hat0, 4)
-    c.uF0 = p.uF0
-    _fill(c.Kv, p.Kv, 2)
-    _fill(c.lam, p.lam, 2)
-    c.fhat, c.robust, c.fM, c.tauM = int(p.fhat), int(p.robust), p.fM, p.tauM
-    for dst, src in ((c.nn, p.nn), (c.nnf, p.nnf)):
-        dst.on, dst.emod, dst.n_hidden, dst.S, dst.k = int(src.on), int(src.emod), src.n_hidden, src.S, src.k
-    c.nn.n_in = p.nn_in
-    c.nnf.n_in = p.nnf_in
-    c.fast_on, c.robust_F, c.epsM = int(p.fast_on), int(p.robust_F), p.epsM
-    _fill(c.KF, p.KF, 4)
-    c.fast_err = 1 if p.fast_err == "zeta_tilde" else 0
-    c.open_loop = int(p.open_loop)
-    c.bound = p.bound
+    _fill_struct(c[0], p, ffi.typeof("sx_params"), "")
     return c
 
 
@@ -156,13 +171,13 @@ class CoreSim:
         L, LF = p.nn.n_hidden, p.nnf.n_hidden
         self.V = _as_c_array(w.V, (z.nn_in, L), "V")
         self.v0 = _as_c_array(w.v0, (L,), "v0")
-        if z.nnf_in:
+        if z.nfast:
             self.VF = _as_c_array(w.VF, (z.nnf_in, LF), "VF")
             self.vF0 = _as_c_array(w.vF0, (LF,), "vF0")
         else:
             self.VF = self.vF0 = np.zeros(0)
         self.W0 = _as_c_array(w.W0, (L + 1, z.nj), "W0")
-        self.WF0 = _as_c_array(w.WF0, (z.nwf, 1) if z.nnf_in else (0, 1), "WF0")
+        self.WF0 = _as_c_array(w.WF0, (z.nwf, 1) if z.nfast else (0, 1), "WF0")
         self.work = np.zeros(z.work_len)
         self.sim = ffi.new("sx_sim *")
         _check(
@@ -179,7 +194,7 @@ class CoreSim:
 
     def reset(self) -> None:
         """Back to t = 0 with the initial conditions and the initial weights."""
-        _check(lib.sx_sim_reset(self.sim, _ptr(self.W0), _ptr(self.WF0) if self._sz.nnf_in else ffi.NULL),
+        _check(lib.sx_sim_reset(self.sim, _ptr(self.W0), _ptr(self.WF0) if self._sz.nfast else ffi.NULL),
                "sx_sim_reset")
 
     def step(self, ref_row: np.ndarray) -> Any:
@@ -223,7 +238,7 @@ class CoreSim:
             arr = buf[o : o + sz].reshape(sh)
             cols[info.name] = arr
             setattr(sig, info.name, _wptr(arr))
-        names = SIGNAL_NAMES_BASE + (SIGNAL_NAMES_FAST if z.nnf_in else ())
+        names = SIGNAL_NAMES_BASE + (SIGNAL_NAMES_FAST if z.nfast else ())
         assert set(cols) == set(names)
         tcol = buf[offsets[-1] : offsets[-1] + n]
         sig.t = _wptr(tcol)
@@ -246,7 +261,7 @@ class CoreSim:
             raise CoreError(code, "sx_sim_run")
         signals = {name: a[:k] for name, a in cols.items()}
         wf = {"W": np.frombuffer(ffi.buffer(lib.sx_sim_weights(self.sim), 8 * z.nw)).reshape(-1, z.nj).copy()}
-        if z.nnf_in:
+        if z.nfast:
             wf["WF"] = np.frombuffer(ffi.buffer(lib.sx_sim_weights_F(self.sim), 8 * z.nwf)).reshape(-1, 1).copy()
         return SimResult(t=tcol[:k], signals=signals, status=status, message=message, engine="c",
                          weights_final=wf)

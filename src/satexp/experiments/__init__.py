@@ -4,10 +4,10 @@
 * :mod:`~satexp.experiments.figures` -- the figures a spec asks for;
 * :mod:`~satexp.experiments.metrics` -- the metrics of one case.
 
-Discovery (this module): experiments are found in ``$SATEXP_EXPERIMENTS`` (an
-``os.pathsep``-separated list of directories, searched first), then in the
-checkout's ``experiments/`` (``src/satexp/experiments/../../../experiments``),
-then in package data (``satexp/experiments``).
+The shipped specs are package data, ``satexp/experiments/specs/*.toml``, so
+they are found from any directory and in an installed wheel.  Discovery (this
+module): ``$SATEXP_EXPERIMENTS`` (an ``os.pathsep``-separated list of
+directories, searched first), then the package's ``specs/``.
 """
 
 from __future__ import annotations
@@ -19,6 +19,8 @@ from ..errors import SatexpError
 from .spec import ExperimentSpec, load_spec
 
 ENV_EXPERIMENTS = "SATEXP_EXPERIMENTS"
+SPECS_DIR = Path(__file__).resolve().parent / "specs"
+"""The shipped experiment specs (package data)."""
 
 
 def experiment_dirs() -> list[Path]:
@@ -27,14 +29,12 @@ def experiment_dirs() -> list[Path]:
     Returns
     -------
     list of Path
-        ``$SATEXP_EXPERIMENTS`` entries, the checkout's ``experiments/``, the
-        package's ``experiments/`` (those that exist).
+        ``$SATEXP_EXPERIMENTS`` entries, then the package's ``specs/`` (those that exist).
     """
     dirs: list[Path] = []
     env = os.environ.get(ENV_EXPERIMENTS, "")
     dirs += [Path(d) for d in env.split(os.pathsep) if d]
-    here = Path(__file__).resolve().parent  # src/satexp/experiments (also the package data folder)
-    dirs += [here.parents[2] / "experiments", here]
+    dirs.append(SPECS_DIR)
     seen: list[Path] = []
     for d in dirs:
         if d.is_dir() and d.resolve() not in [s.resolve() for s in seen]:

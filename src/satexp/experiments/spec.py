@@ -33,21 +33,10 @@ from dataclasses import dataclass, field
 from pathlib import Path
 from typing import Any
 
-from ..core.params import BASES, LAWS, PLANTS, Params, base, from_dict
+from ..core.params import BASES, Params, base, check_params, from_dict
 from ..core.signals import catalogue
 from ..errors import SpecError
 from .figures import Figure
-
-# Choices of the string-valued parameters (the dataclass gives the type only).
-REFERENCE_KINDS = ("sine", "bangbang")
-FAST_ERRS = ("zeta", "zeta_tilde")
-# Tracking laws available per plant: Brunovsky (3.3)-(3.9) is SISO, the
-# Lagrange filtered-error law (4.2)-(4.7) is the robot-arm form, and the
-# text's form (6.16) of the flexible link's slow loop (Appendix A uses (3.9)).
-# (the C core's sx_params_check accepts exactly these).
-LAWS_FOR_PLANT = {"pendulum": ("brunovsky",), "twolink": ("lagrange",), "flexible": ("brunovsky", "lagrange")}
-MAX_SAMPLES = 50_000_000  # guard against t_final/dt typos (400 MB per column)
-
 
 # ---------------------------------------------------------------- schema tables
 @dataclass
@@ -378,7 +367,8 @@ def coerce(value: Any, tp: Any, where: str, key: str) -> Any:
 
 
 def _hints(cls: type) -> dict[str, Any]:
-    return typing.get_type_hints(cls)
+    names = {f.name for f in dataclasses.fields(cls)} if dataclasses.is_dataclass(cls) else None
+    return {k: v for k, v in typing.get_type_hints(cls).items() if names is None or k in names}
 
 
 def _unknown(where: str, key: str, k: str, allowed: list[str], what: str) -> SpecError:
@@ -462,96 +452,6 @@ def _blame(paths: list[str], prov: dict[str, tuple[int, str, str]], file: str, b
         _, _, (_, where, key) = max(hits)
         return where, key
     return file, f"{bkey} ({bname!r}: {paths[0]})"
-
-
-def check_params(p: Params) -> list[tuple[list[str], str]]:
-    """Domain checks of a resolved :class:`Params`.
-
-    Parameters
-    ----------
-    p : Params
-
-    Returns
-    -------
-    list of (paths, message)
-        Every violation; ``paths`` are the Params keys involved, most specific
-        first.  Empty when ``p`` is valid.
-    """
-    errs: list[tuple[list[str], str]] = []
-
-    def need(ok: bool, paths: list[str], msg: str) -> None:
-        if not ok:
-            errs.append((paths, msg))
-
-    need(p.plant in PLANTS, ["plant"], f"plant must be one of {', '.join(PLANTS)}, got {p.plant!r}")
-    if errs:
-        return errs
-    need(p.law in LAWS, ["law"], f"law must be one of {', '.join(LAWS)}, got {p.law!r}")
-    if errs:
-        return errs
-    need(p.law in LAWS_FOR_PLANT[p.plant], ["law", "plant"],
-         f"law {p.law!r} is not available for plant {p.plant!r} (use {' or '.join(LAWS_FOR_PLANT[p.plant])})")
-    need(p.dt > 0, ["dt"], f"dt must be > 0, got {p.dt!r}")
-    need(p.t_final > 0, ["t_final"], f"t_final must be > 0, got {p.t_final!r}")
-    if p.dt > 0 and p.t_final > 0:
-        need(p.t_final / p.dt <= MAX_SAMPLES, ["t_final", "dt"],
-             f"t_final/dt = {p.t_final / p.dt:.3g} samples exceeds {MAX_SAMPLES:.0e}")
-    a = p.actuator
-    need(a.tau_min < a.tau_max, ["actuator.tau_min", "actuator.tau_max"],
-         f"actuator.tau_min must be < actuator.tau_max (1.1), got tau_min={a.tau_min!r} >= tau_max={a.tau_max!r}")
-    need(a.slope > 0, ["actuator.slope"], f"actuator.slope m must be > 0 (1.1), got {a.slope!r}")
-    for nm in ("nn", "nnf"):
-        n = getattr(p, nm)
-        need(n.n_hidden >= 1, [f"{nm}.n_hidden"], f"{nm}.n_hidden (hidden layer size L) must be >= 1, got {n.n_hidden}")
-        need(n.S >= 0, [f"{nm}.S"], f"{nm}.S (learning rate) must be >= 0, got {n.S!r}")
-        need(n.k >= 0, [f"{nm}.k"], f"{nm}.k (e-modification gain) must be >= 0, got {n.k!r}")
-        for rk in ("v_range", "v0_range"):
-            lo, hi = getattr(n, rk)
-            need(lo <= hi, [f"{nm}.{rk}"], f"{nm}.{rk} must be [low, high] with low <= high, got [{lo}, {hi}]")
-    nj, nx = p.nj, p.nx
-
-    def length(name: str, n: int, why: str) -> None:
-        v = _get(p, name)
-        need(len(v) == n, [name, "plant"], f"{name} must have {n} entries ({why}), got {len(v)}")
-
-    length("Kv", nj, f"one per joint of plant {p.plant!r}")
-    if p.law == "brunovsky":
-        length("lam", 2, "K = [k1, 1] of (3.4)")
-        if len(p.lam) == 2:
-            need(p.lam[1] == 1.0, ["lam"], f"lam[1] must be 1 for the Brunovsky law (K = [k1, 1], (3.4)), got {p.lam[1]!r}")
-    else:
-        length("lam", nj, f"Lambda = diag, one per joint (4.3) of plant {p.plant!r}")
-    length("x0", nx, f"plant state of {p.plant!r}")
-    length("td_amp", 2, "tau_d of (4.27)")
-    for name, n in (("AF", 16), ("BF", 4), ("KffT_inv", 4), ("Hff_inv", 4), ("Vfr", 2), ("Bf", 2),
-                    ("zeta0", 4), ("zeta_hat0", 4), ("KF", 4)):
-        length(name, n, "flexible-link model, Appendix A")
-    r = p.reference
-    need(r.kind in REFERENCE_KINDS, ["reference.kind"],
-         f"reference.kind must be one of {', '.join(REFERENCE_KINDS)}, got {r.kind!r}")
-    if r.kind == "sine":
-        length("reference.amp", nj, "one per joint")
-        length("reference.phase", nj, "one per joint")
-    if r.kind == "bangbang":
-        need(r.T > 0, ["reference.T"], f"reference.T must be > 0, got {r.T!r}")
-    need(p.fast_err in FAST_ERRS, ["fast_err"],
-         f"fast_err must be one of {', '.join(FAST_ERRS)} (learning signal of (6.35)), got {p.fast_err!r}")
-    if p.plant != "flexible":
-        need(not p.fast_on, ["fast_on", "plant"], f"fast_on applies to plant 'flexible' only (plant is {p.plant!r})")
-        need(not p.nnf.on, ["nnf.on", "plant"], f"nnf.on applies to plant 'flexible' only (plant is {p.plant!r})")
-    if p.plant == "pendulum":
-        need(p.pend_g != 0, ["pend_g"], "pend_g (input gain g of (3.30)) must be non-zero")
-    if p.plant == "flexible":
-        need(p.flex_g != 0, ["flex_g"], "flex_g (input gain of the slow subsystem) must be non-zero")
-        need(p.eps > 0, ["eps"], f"eps (6.46) must be > 0, got {p.eps!r}")
-    if p.plant == "twolink":
-        for nm in ("m2", "l1", "l2"):
-            need(getattr(p, nm) > 0, [nm], f"{nm} (4.25) must be > 0, got {getattr(p, nm)!r}")
-        need(p.m1 >= 0, ["m1"], f"m1 (4.25) must be >= 0, got {p.m1!r}")
-    need(p.fM >= 0, ["fM"], f"fM (robust-term bound) must be >= 0, got {p.fM!r}")
-    need(p.tauM >= 0, ["tauM"], f"tauM must be >= 0, got {p.tauM!r}")
-    need(p.epsM >= 0, ["epsM"], f"epsM (robust-term bound of (6.34)) must be >= 0, got {p.epsM!r}")
-    return errs
 
 
 def _get(p: Any, path: str) -> Any:

@@ -1,0 +1,38 @@
+/* sx_blocks.c -- the one place that maps each public block kind to its
+ * private table of operations.  Each switch names every enumerator and has
+ * no default, so -Wswitch-enum makes a kind without a table a compile error. */
+#include "sx_internal.h"
+
+extern const sx_plant_ops sx_plant_pendulum_ops;  /* sx_plant_pendulum.c */
+extern const sx_plant_ops sx_plant_twolink_ops;   /* sx_plant_twolink.c */
+extern const sx_plant_ops sx_plant_flexible_ops;  /* sx_plant_flexible.c */
+extern const sx_law_ops sx_law_brunovsky_ops;     /* sx_law_brunovsky.c */
+extern const sx_law_ops sx_law_lagrange_ops;      /* sx_law_lagrange.c */
+extern const sx_actuator_ops sx_actuator_saturation_ops; /* sx_actuator.c */
+
+const sx_plant_ops *sx_plant_lookup(int kind)
+{
+    switch ((sx_plant_kind)kind) {
+    case SX_PLANT_PENDULUM: return &sx_plant_pendulum_ops;
+    case SX_PLANT_TWOLINK: return &sx_plant_twolink_ops;
+    case SX_PLANT_FLEXIBLE: return &sx_plant_flexible_ops;
+    }
+    return NULL;
+}
+
+const sx_law_ops *sx_law_lookup(int kind)
+{
+    switch ((sx_law_kind)kind) {
+    case SX_LAW_BRUNOVSKY: return &sx_law_brunovsky_ops;
+    case SX_LAW_LAGRANGE: return &sx_law_lagrange_ops;
+    }
+    return NULL;
+}
+
+const sx_actuator_ops *sx_actuator_lookup(int kind)
+{
+    switch ((sx_actuator_kind)kind) {
+    case SX_ACT_SATURATION: return &sx_actuator_saturation_ops;
+    }
+    return NULL;
+}

@@ -1,0 +1,115 @@
+/* sx_fast.c -- the fast loop of the composite controller, Ch. 6, for a plant
+ * with a fast subsystem (plant ops nfast = 4: the flexible link):
+ *   u_F = -K_F zeta - NN_F - v_F (6.30),  v_F = sign(B_F^T zeta) eps_M (6.34),
+ *   tau_F = actuator(u_F) (6.10) on the plant's fast input channel,
+ *   W_F' = (1/eps)(Gamma sigma_F e^T B_F - h Gamma ||e|| W_F) (6.35) in t = eps eta,
+ *   e = zeta (the text) or zeta_tilde (Appendix A),
+ * and the estimator of Appendix A (flexibleFE_dyn) with A_S = A_F - B_F K_F
+ * (6.32) in place of Appendix A's unstable AS (docs/fidelity.md):
+ *   zeta_hat' = (1/eps)(A_S zeta_hat + B_F (u_F + NN_F)).
+ * Flexible-mode outputs (Sec. 6.2, (6.9)):
+ *   zeta_bar = KH (-Vbar_fr1 q_r' + Bbar_f1 tau),  KH = Ktilde_ff^{-1} Hbar_ff^{-1},
+ *   q_f = eps^2 (zeta1 + zeta_bar),  q_f' = eps zeta2.
+ * Controller state: zeta_hat [4] (continuous); u_F of the previous sample. */
+#include <math.h>
+#include "sx_internal.h"
+
+int sx_fast_check(const sx_params *p)
+{
+    int i;
+    const sx_fast_params *f = &p->fast;
+    if (p->nnf.n_hidden < 1 || !isfinite(p->nnf.S) || !isfinite(p->nnf.k) || !isfinite(f->epsM) ||
+        !isfinite(f->uF0))
+        return SX_E_PARAM;
+    for (i = 0; i < SX_NF; i++)
+        if (!isfinite(f->KF[i]) || !isfinite(f->zeta_hat0[i])) return SX_E_PARAM;
+    if (f->err != SX_FASTERR_ZETA && f->err != SX_FASTERR_ZETA_TILDE) return SX_E_PARAM;
+    return SX_OK;
+}
+
+void sx_fast_init(sx_sim *sim)
+{
+    const sx_flexible_params *q = &sim->p.flexible;
+    int i, j;
+    /* A_S = A_F - B_F K_F (6.32) */
+    for (i = 0; i < 4; i++)
+        for (j = 0; j < 4; j++)
+            sim->AS[i * 4 + j] = q->AF[i * 4 + j] - q->BF[i] * sim->p.fast.KF[j];
+    sx_mat_mul(q->KffT_inv, 2, 2, q->Hff_inv, 2, sim->KH);
+}
+
+static void xi_bar(const sx_flexible_params *q, const double *KH, double qr_dot, double tau, double *xi)
+{
+    double vb[2];
+    vb[0] = -q->Vfr[0] * qr_dot + q->Bf[0] * tau;
+    vb[1] = -q->Vfr[1] * qr_dot + q->Bf[1] * tau;
+    sx_mat_vec(KH, 2, 2, vb, xi);
+}
+
+void sx_fast_output(sx_sim *sim, const double *x)
+{
+    const sx_params *p = &sim->p;
+    const sx_flexible_params *q = &p->flexible;
+    const sx_fast_params *f = &p->fast;
+    const sx_actuator_ops *act = sx_act_of(sim);
+    const int ch = sim->z.nj; /* the plant's fast input channel */
+    sx_sample *s = &sim->cur;
+    const double *zeta = x + sim->z.ny;
+    const double *zh = sim->state + sim->z.off_c;
+    const double *WF = sim->state + sim->z.off_WF;
+    const int LF = p->nnf.n_hidden;
+    const double e2 = q->eps * q->eps;
+    double xnn[9];
+    const double *err;
+    int i;
+
+    for (i = 0; i < 4; i++) {
+        s->zeta[i] = zeta[i];
+        s->zeta_hat[i] = zh[i];
+        s->zeta_tilde[i] = zeta[i] - zh[i];
+    }
+    /* flexible-mode outputs, Sec. 6.2 and (6.9) */
+    xi_bar(q, sim->KH, x[1], s->tau[0], s->xi_bar);
+    for (i = 0; i < 2; i++) {
+        s->qf[i] = e2 * (zeta[i] + s->xi_bar[i]);
+        s->qf_dot[i] = q->eps * zeta[2 + i];
+    }
+
+    if (p->nnf.on) {
+        for (i = 0; i < 4; i++) { xnn[i] = zeta[i]; xnn[4 + i] = s->zeta_tilde[i]; }
+        xnn[8] = sim->uF_prev;             /* Appendix A x_NNF[8] = uF (previous sample) */
+        sx_nn_sigma(sim->VF, sim->vF0, 9, LF, xnn, sim->sigmaF);
+    }
+    if (f->on && !p->controller.open_loop) {
+        s->w_F = -sx_vec_dot(f->KF, zeta, 4);                                    /* -K_F zeta (6.30) */
+        s->v_F = f->robust ? sx_sign(sx_vec_dot(q->BF, zeta, 4)) * f->epsM : 0.0; /* (6.34) */
+        s->nnf_out = 0.0;
+        if (p->nnf.on) sx_nn_output(WF, LF, 1, sim->sigmaF, &s->nnf_out);
+        s->u_F = s->w_F - s->nnf_out - s->v_F;                                   /* (6.30) */
+    } else {
+        s->w_F = s->v_F = s->nnf_out = s->u_F = 0.0;
+    }
+    s->tau_F = act->output(&p->actuator, sim->act + ch * act->nstate, s->t, s->u_F); /* (6.10) */
+    s->delta_F = s->tau_F - s->u_F;
+    sim->h_u[ch] = s->tau_F;
+    sim->h_cmd[ch] = s->u_F;
+    sim->h_uest = s->u_F + s->nnf_out;        /* Appendix A: BF*(tauF + NNF) with tauF := uF */
+
+    /* (6.35) in t = eps*eta */
+    err = f->err == SX_FASTERR_ZETA_TILDE ? s->zeta_tilde : zeta;
+    sim->h_aF = p->nnf.on ? p->nnf.S * sx_vec_dot(err, q->BF, 4) / q->eps : 0.0;
+    sim->h_cF = (p->nnf.on && p->nnf.emod) ? p->nnf.k * p->nnf.S * sx_vec_norm(err, 4) / q->eps : 0.0;
+}
+
+void sx_fast_rhs(const sx_sim *sim, const double *zh, double *zhdot)
+{
+    const sx_flexible_params *q = &sim->p.flexible;
+    const double ie = 1.0 / q->eps;
+    const double z0 = zh[0], z1 = zh[1], z2 = zh[2], z3 = zh[3];
+    int i;
+    for (i = 0; i < 4; i++) {
+        const double *a = sim->AS + 4 * i;
+        const double Az = 0.0 + a[0] * z0 + a[1] * z1 + a[2] * z2 + a[3] * z3;
+        zhdot[i] = ie * (Az + q->BF[i] * sim->h_uest);
+    }
+}

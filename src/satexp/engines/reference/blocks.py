@@ -1,0 +1,11 @@
+"""The one place that maps each block kind to its module: the mirror of ``sx_blocks.c``."""
+
+from __future__ import annotations
+
+from types import ModuleType
+
+from . import actuators, law_brunovsky, law_lagrange, plant_flexible, plant_pendulum, plant_twolink
+
+PLANTS: dict[str, ModuleType] = {"pendulum": plant_pendulum, "twolink": plant_twolink, "flexible": plant_flexible}
+LAWS: dict[str, ModuleType] = {"brunovsky": law_brunovsky, "lagrange": law_lagrange}
+ACTUATORS: dict[str, type] = {"saturation": actuators.Saturation}
