@@ -6,13 +6,20 @@ side by side in one process; ratios are what to read, not absolute times.
 Goals:
   * C >= 200x faster than the numpy reference, flexible link with both NNs;
   * C >= 1000x faster than python-control's input_output_response, pendulum PD loop;
-  * < 0.5 us per sample step, flexible link with both NNs (time of sx_sim_run alone).
+  * < 0.5 us per sample step, flexible link with both NNs (time of sx_sim_run alone);
+  * callgrind's instructions per step of that loop at most 5 % above the count before
+    the composable-blocks refactor (7245, measured at commit 27b46ce with the same
+    program written against the old header).
 """
 
 from __future__ import annotations
 
+import os
+import shutil
 import statistics
+import subprocess
 import sys
+import tempfile
 import time
 from pathlib import Path
 from typing import Callable
@@ -146,5 +153,42 @@ def main() -> None:
     print(f"(C end-to-end per step incl. Python setup: {t_c / n * 1e6:.3f} us)")
 
 
+INSTR_BEFORE = 7245  # callgrind Ir per step of sx_sim_run before the refactor (same program, old API)
+
+
+def callgrind_per_step() -> float | None:
+    """Instructions per sample step of ``sx_sim_run`` (callgrind; None without valgrind)."""
+    if not shutil.which("valgrind") or not shutil.which("cc"):
+        return None
+    root = Path(__file__).resolve().parents[1]
+    lib_a = root / "build" / "libsatexp.a"
+    if not lib_a.is_file():
+        return None
+    with tempfile.TemporaryDirectory() as d:
+        exe = Path(d) / "bench"
+        subprocess.run(["cc", "-std=c99", "-O2", "-ffp-contract=off", f"-I{root / 'csrc'}",
+                        str(root / "benchmarks" / "sx_bench_step.c"), str(lib_a), "-lm", "-o", str(exe)], check=True)
+        counts = []
+        for n in (2001, 12001):
+            out = Path(d) / f"cg.{n}"
+            r = subprocess.run(["valgrind", "--tool=callgrind", f"--callgrind-out-file={out}",
+                                "--toggle-collect=sx_sim_run", str(exe), str(n)],
+                               capture_output=True, text=True, check=True, env={**os.environ, "LC_ALL": "C"})
+            line = [ln for ln in r.stderr.splitlines() if "Collected" in ln][-1]
+            counts.append(int(line.split(":")[-1].strip()))
+        return (counts[1] - counts[0]) / 10000
+
+
+def main_callgrind() -> None:
+    ir = callgrind_per_step()
+    if ir is None:
+        print("callgrind: valgrind or build/libsatexp.a missing (run `make`)")
+        return
+    ratio = ir / INSTR_BEFORE
+    print(f"callgrind instructions per step, flexible both NNs: {ir:.0f} (before the refactor {INSTR_BEFORE}; "
+          f"{100 * (ratio - 1):+.1f} %, goal <= +5 %: {'met' if ratio <= 1.05 else 'NOT met'})")
+
+
 if __name__ == "__main__":
     main()
+    main_callgrind()

@@ -6,6 +6,21 @@ C core through :mod:`satexp.engines.cbinding`, or :mod:`satexp.engines.reference
 -> signals (:mod:`satexp.core.signals`, :class:`~satexp.core.result.SimResult`)
 -> metrics (:mod:`satexp.experiments.metrics`), runs and registry (:mod:`satexp.runs`)
 and recording (:mod:`satexp.recording`).
+
+The Python API (:mod:`satexp.api`): :func:`satexp.run` runs an experiment as
+``satexp run`` does and returns its signals, metrics and parameters;
+:func:`satexp.simulate` runs one closed loop.
 """
 
-__version__ = "0.1.0"
+from typing import Any
+
+__version__ = "0.2.0"
+__all__ = ["__version__", "run", "simulate"]
+
+
+def __getattr__(name: str) -> Any:  # lazy, so `import satexp` (and the CLI) stays light
+    if name in ("run", "simulate", "RunResult", "CaseResult"):
+        from . import api
+
+        return getattr(api, name)
+    raise AttributeError(f"module 'satexp' has no attribute {name!r}")

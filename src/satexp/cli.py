@@ -300,6 +300,22 @@ def cmd_show(args: argparse.Namespace) -> int:
 
     cases = mets.get("cases", {})
     if cases:
+        t = Table(title="feasibility: the torque the reference needs (inverse dynamics along x_d) vs the limits")
+        t.add_column("case")
+        t.add_column("joint", justify="right")
+        t.add_column("peak |tau_needed|", justify="right")
+        t.add_column("limits", justify="right")
+        t.add_column("time outside the limits", justify="right")
+        for c, cd in cases.items():
+            cm = cd.get("metrics", {})
+            act = spec.get("cases", {}).get(c, {}).get("params", {}).get("actuator", {})
+            j = 1
+            while f"tau_needed{j}_peak" in cm:
+                peak, frac = cm.get(f"tau_needed{j}_peak"), cm.get(f"tau_needed{j}_out_frac")
+                t.add_row(_e(c), str(j), _e(peak), _e(f"[{act.get('tau_min')}, {act.get('tau_max')}]"),
+                          _e(f"{100 * frac:.3g} %" if isinstance(frac, (int, float)) else frac))
+                j += 1
+        con.print(t)
         t = Table(title="metrics (docs/metrics.md)")
         t.add_column("metric")
         for c, cd in cases.items():

@@ -15,6 +15,9 @@ be queried in the registry (``satexp runs --where 'nn.e1_rms<0.05'``):
     linear range of (1.1)); ``sat_frac``: any joint at a limit.
 ``<u>_sq_int``, ``<tau>_sq_int``
     Integral of u^2 dt and tau^2 dt, trapezoid rule.
+``tau_needed<j>_peak``, ``tau_needed<j>_out_frac``
+    Feasibility: peak |torque the reference needs| (the plant's inverse
+    dynamics along x_d) and the fraction of samples it lies outside the limits.
 ``W_norm_final``, ``W_norm_max``
     Final and max Frobenius norm of the NN second-layer weights (2.2).
 ``qf1_rms``, ``qf1_max``, ... (flexible link)
@@ -88,6 +91,35 @@ def _cols(a: np.ndarray) -> np.ndarray:
     return a.reshape(-1, 1) if a.ndim == 1 else a
 
 
+def feasibility(p: Params, tau_needed: np.ndarray) -> dict[str, float]:
+    """Feasibility of the reference: the torque it needs against the actuator's limits.
+
+    ``tau_needed`` is the plant's inverse dynamics along x_d (with the known
+    disturbance), the signal of the same name.  Per joint j:
+    ``tau_needed<j>_peak`` = max_k |tau_needed_j|, and
+    ``tau_needed<j>_out_frac`` = the fraction of samples where it lies outside
+    [tau_min, tau_max]: no actuator inside the limits can follow x_d there.
+
+    Parameters
+    ----------
+    p : Params
+    tau_needed : ndarray, shape (n,) or (n, nj)
+
+    Returns
+    -------
+    dict of str to float
+    """
+    tn = _cols(tau_needed)
+    n = tn.shape[0]
+    out: dict[str, float] = {}
+    for j in range(p.nj):
+        col = tn[:, j] if n else np.zeros(0)
+        out[f"tau_needed{j + 1}_peak"] = max_abs(col)
+        outside = (col > p.actuator.tau_max) | (col < p.actuator.tau_min)
+        out[f"tau_needed{j + 1}_out_frac"] = float(np.mean(outside)) if n else math.nan
+    return out
+
+
 def case_metrics(p: Params, res: SimResult) -> dict[str, float]:
     """Every metric of one case.
 
@@ -130,11 +162,13 @@ def case_metrics(p: Params, res: SimResult) -> dict[str, float]:
     for j, lab in enumerate(labels["u"]):
         m[f"{lab}_sq_int"] = trapezoid(u[:, j] ** 2, t)
 
+    m.update(feasibility(p, sig.get("tau_needed", np.zeros((0, p.nj)))))
+
     wn = np.asarray(sig["nn_wnorm"], dtype=np.float64).reshape(-1)
     m["W_norm_final"] = float(wn[-1]) if n else math.nan
     m["W_norm_max"] = float(np.max(wn)) if n else math.nan
 
-    if p.plant == "flexible":
+    if p.nfast:
         qf = _cols(sig["qf"])
         for j, lab in enumerate(labels["qf"]):
             m[f"{lab}_rms"] = rms(qf[:, j])

@@ -1,0 +1,188 @@
+"""The Python API for notebooks and scripts: :func:`run` and :func:`simulate`.
+
+Both go through the same code as the CLI (``satexp run``): the experiment's
+spec is resolved by :mod:`satexp.experiments.spec` (with the same one-line
+errors), the request is built by :func:`satexp.runs.make_request`, and the
+cases are computed by :func:`satexp.runs.compute` -- or, when a runs
+directory or a recording is asked for, stored and registered by
+:func:`satexp.runs.run` exactly as the CLI does.
+
+Examples
+--------
+>>> import satexp
+>>> res = satexp.run("pendulum", seed=0, overrides={"t_final": 5.0})   # doctest: +SKIP
+>>> res["nn"].metrics["e1_rms"], res["nn"].signals["e"].shape           # doctest: +SKIP
+>>> p = res["nn"].params.replace(controller={"Kv": [20.0]})              # doctest: +SKIP
+>>> r = satexp.simulate(p, seed=0)                                       # doctest: +SKIP
+"""
+
+from __future__ import annotations
+
+import json
+from collections.abc import Iterable, Mapping
+from dataclasses import dataclass, field
+from pathlib import Path
+from typing import Any
+
+import numpy as np
+
+from .core.params import Params
+from .core.result import SimResult
+from .core.weights import Weights, weights_for
+
+__all__ = ["CaseResult", "RunResult", "run", "simulate"]
+
+
+@dataclass
+class CaseResult:
+    """One case of a run.
+
+    Attributes
+    ----------
+    name : str
+    params : Params
+        The resolved parameters.
+    t : ndarray, shape (n,)
+        Sample times.
+    signals : dict of str to ndarray
+        Every signal of :func:`satexp.core.signals.catalogue` (shape (n,) or (n, width)).
+    metrics : dict of str to float
+        :func:`satexp.experiments.metrics.case_metrics` (docs/metrics.md).
+    status : str
+        ``"ok"``, ``"diverged"`` or ``"interrupted"``.
+    message : str
+    """
+
+    name: str
+    params: Params
+    t: np.ndarray
+    signals: dict[str, np.ndarray]
+    metrics: dict[str, float]
+    status: str = "ok"
+    message: str = ""
+
+
+@dataclass
+class RunResult:
+    """What :func:`run` returns: every case, indexable by name.
+
+    Attributes
+    ----------
+    experiment : str
+    seed : int or "appendix"
+    engine : str
+    status : str
+        ``"ok"``, ``"diverged"`` or ``"interrupted"``.
+    message : str
+    cases : dict of str to CaseResult
+    run_id : str or None
+        The registry id when the run was stored (``runs_dir`` or ``record``).
+    run_dir : Path or None
+    """
+
+    experiment: str
+    seed: int | str
+    engine: str
+    status: str
+    message: str
+    cases: dict[str, CaseResult] = field(default_factory=dict)
+    run_id: str | None = None
+    run_dir: Path | None = None
+
+    def __getitem__(self, case: str) -> CaseResult:
+        return self.cases[case]
+
+    def __iter__(self) -> Any:
+        return iter(self.cases)
+
+
+def _overrides(overrides: Iterable[str] | Mapping[str, Any]) -> list[str]:
+    """``--set`` strings from ``["nn.S=10"]`` or ``{"nn.S": 10, "controller.Kv": [12.0]}``."""
+    if isinstance(overrides, Mapping):
+        return [f"{k}={json.dumps(v)}" for k, v in overrides.items()]
+    if isinstance(overrides, str):
+        return [overrides]
+    return [str(o) for o in overrides]
+
+
+def run(experiment: str, seed: int | str = 0, cases: list[str] | None = None,
+        overrides: Iterable[str] | Mapping[str, Any] = (), engine: str = "c", record: bool = False,
+        runs_dir: str | Path | None = None) -> RunResult:
+    """Run an experiment, as ``satexp run`` does, and return its signals, metrics and parameters.
+
+    Parameters
+    ----------
+    experiment : str
+        A name from ``satexp list`` (a spec file ``<name>.toml``).
+    seed : int or "appendix"
+        Seed of the first-layer weights (``"appendix"``: Appendix A's ``srand(10000)``).
+    cases : list of str, optional
+        Only these cases; default every case of the spec.
+    overrides : iterable of str, or mapping
+        ``--set`` overrides: ``["nn.S=10", "case.nn.controller.Kv=[12]"]`` or
+        ``{"nn.S": 10, "t_final": 5.0}``.
+    engine : {"c", "python"}
+        The C core or the numpy reference.
+    record : bool
+        Also write the Rerun recording (needs a runs directory: ``runs_dir``,
+        else ``$SATEXP_RUNS_DIR`` or ``./runs``).
+    runs_dir : str or Path, optional
+        Store the run there (run folder and registry row), as the CLI does.
+        Default with ``record=False``: compute in memory, store nothing.
+
+    Returns
+    -------
+    RunResult
+
+    Raises
+    ------
+    satexp.errors.SatexpError
+        A bad experiment name, case, override or parameter: one line naming it.
+    """
+    from . import runs
+    from .experiments import load_experiment
+
+    req = runs.make_request(load_experiment(experiment), seed=seed, engine=engine, cases=cases,
+                            sets=_overrides(overrides))
+    if runs_dir is None and not record:
+        out = runs.compute(req)
+        res = RunResult(req.experiment, req.seed, req.engine, out.status, out.message)
+        for name, o in out.cases.items():
+            res.cases[name] = CaseResult(name, o.params, o.result.t, o.result.signals, o.metrics,
+                                         o.result.status, o.result.message)
+        return res
+    summary = runs.run(req, Path(runs_dir) if runs_dir is not None else runs.runs_dir_default(), record=record)
+    _, stored = runs.load_results(summary.run_dir)
+    mets = summary.metrics.get("cases", {})
+    res = RunResult(req.experiment, req.seed, req.engine, summary.status, summary.message,
+                    run_id=summary.run_id, run_dir=summary.run_dir)
+    for name, (p, r) in stored.items():
+        m = {k: (float("nan") if v is None else float(v)) for k, v in mets.get(name, {}).get("metrics", {}).items()}
+        res.cases[name] = CaseResult(name, p, r.t, r.signals, m, r.status, r.message)
+    return res
+
+
+def simulate(params: Params, weights: Weights | int | str = 0, engine: str = "c") -> SimResult:
+    """Simulate one closed loop over its horizon (the engine call of every run).
+
+    Parameters
+    ----------
+    params : Params
+        Built in code or taken from :func:`run`'s result; validated here with
+        the same one-line errors as a spec (:class:`satexp.core.params.ParamError`).
+    weights : Weights, int or "appendix"
+        The first-layer weights, or the seed to draw them from
+        (:func:`satexp.core.weights.weights_for`).
+    engine : {"c", "python"}
+
+    Returns
+    -------
+    SimResult
+        Every signal; on divergence the samples computed so far and
+        ``status="diverged"``.
+    """
+    from .engines import simulate as _simulate
+
+    params.validate()
+    w = weights if isinstance(weights, Weights) else weights_for(params, weights)
+    return _simulate(params, w, engine=engine)
