@@ -65,6 +65,25 @@ def test_every_block_validates_in_code(change: dict, key: str) -> None:
         simulate(p, weights_for(params.defaults("twolink"), 0), "python")
 
 
+def test_output_stage_is_idempotent_and_advance_commits() -> None:
+    """mdlOutputs twice gives the same sample; only the advance stage changes any state."""
+    require_core()
+    p = load_experiment("flexible_sine").resolve()["nn"]
+    sim = CoreSim(p, weights_for(p, 0))
+    ref = reference_rows(p)
+    for k in range(50):
+        sim.step(np.ascontiguousarray(ref[k]))
+    before = sim.state()
+    a, b = ffi.new("sx_sample *"), ffi.new("sx_sample *")
+    row = np.ascontiguousarray(ref[50])
+    assert lib.sx_sim_output(sim.sim, ffi.cast("double *", ffi.from_buffer(row)), a) == 0
+    assert lib.sx_sim_output(sim.sim, ffi.cast("double *", ffi.from_buffer(row)), b) == 0
+    assert bytes(ffi.buffer(a)) == bytes(ffi.buffer(b))
+    np.testing.assert_array_equal(sim.state(), before)
+    assert lib.sx_sim_advance(sim.sim) == 0
+    assert not np.array_equal(sim.state(), before)
+
+
 def test_python_sizes_equal_the_core_sizes() -> None:
     """The reference derives its state layout from the rule of sx_sim_sizes: the same numbers."""
     require_core()

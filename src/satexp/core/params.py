@@ -61,8 +61,27 @@ class ParamError(SatexpError):
 
 
 # ------------------------------------------------------------------- plants
+class PlantParams:
+    """What every plant's parameter table declares: its sizes and the models it offers the laws.
+
+    ``NJ`` joints (tracked outputs), ``NX`` states, ``NU`` inputs (actuator
+    channels), ``NFAST`` fast states; ``MODELS`` the law hooks of its C ops
+    table (``"affine"`` for (3.9), ``"lagrange"`` for (4.5)).
+    """
+
+    NJ: ClassVar[int]
+    NX: ClassVar[int]
+    NU: ClassVar[int]
+    NFAST: ClassVar[int]
+    MODELS: ClassVar[tuple[str, ...]]
+
+    def validate(self, key: str) -> Errors:
+        """Domain checks of the plant's parameters."""
+        raise NotImplementedError
+
+
 @dataclass
-class Pendulum:
+class Pendulum(PlantParams):
     """Pendulum-type Brunovsky system (3.30): x1' = x2, x2' = -a x1^3 - b x2 + g tau."""
 
     NJ: ClassVar[int] = 1
@@ -81,7 +100,7 @@ class Pendulum:
 
 
 @dataclass
-class TwoLink:
+class TwoLink(PlantParams):
     """Planar two-link arm of Sec. 4.4 (4.25), point masses at the link ends; disturbance (4.27)."""
 
     NJ: ClassVar[int] = 2
@@ -110,7 +129,7 @@ class TwoLink:
 
 
 @dataclass
-class Flexible:
+class Flexible(PlantParams):
     """Flexible link of Ch. 6 as Appendix A simulates it: slow (6.6) and fast (6.7) subsystems."""
 
     NJ: ClassVar[int] = 1
@@ -144,7 +163,7 @@ class Flexible:
         return errs
 
 
-PLANT_TYPES: dict[str, type] = {"pendulum": Pendulum, "twolink": TwoLink, "flexible": Flexible}
+PLANT_TYPES: dict[str, type[PlantParams]] = {"pendulum": Pendulum, "twolink": TwoLink, "flexible": Flexible}
 """Plant kind -> its parameter table (the attribute of :class:`Params` of the same name)."""
 PLANTS = tuple(PLANT_TYPES)
 
@@ -335,7 +354,7 @@ class Params:
 
     # ----------------------------------------------------------- derived sizes
     @property
-    def plant_type(self) -> type:
+    def plant_type(self) -> type[PlantParams]:
         """The live plant table's class (sizes, models)."""
         return PLANT_TYPES[self.plant]
 
@@ -453,7 +472,8 @@ def check_params(p: Params) -> Errors:
         errs.append((["bound"], "bound must be a number (<= 0 disables the divergence check)"))
     errs += law
     errs += _length(p.x0, p.ny, "x0", f"initial [q, q'] of plant {p.plant!r}", also="plant")
-    errs += getattr(p, p.plant).validate(p.plant)
+    plant: PlantParams = getattr(p, p.plant)
+    errs += plant.validate(p.plant)
     errs += p.actuator.validate("actuator")
     errs += p.reference.validate("reference", p.nj)
     errs += p.nn.validate("nn")
@@ -589,8 +609,9 @@ def size_errors(p: Params) -> Errors:
         return []
     return [(["t_final", "dt", "nn.n_hidden"],
              f"this case needs about {_human(need)} of memory ({p.n_samples} samples x {signal_width(p)} signal "
-             f"columns; about the same again on disk), above the limit of {_human(lim)}; shorten t_final, raise dt, "
-             f"or raise the limit with {ENV_MAX_BYTES}={_human(need * 1.1).replace(' ', '').replace('iB', '')}")]
+             f"columns) and up to {_human(2.5 * need)} on disk (signals.npz and the .rrd), above the limit of "
+             f"{_human(lim)}; shorten t_final, raise dt, or raise the limit with "
+             f"{ENV_MAX_BYTES}={_human(need * 1.1).replace(' ', '').replace('iB', '')}")]
 
 
 # ------------------------------------------------------------ from a dict

@@ -20,12 +20,8 @@ from ..core.signals import SIGNAL_NAMES_BASE, SIGNAL_NAMES_FAST, catalogue
 from ..core.weights import Weights
 
 try:  # the binding is built by `make`
-    from .. import _sx  # type: ignore[attr-defined]
-
-    ffi = _sx.ffi
-    lib = _sx.lib
+    from .._sx import ffi, lib  # type: ignore[import-not-found]
 except ImportError as exc:  # pragma: no cover - exercised only without a build
-    _sx = None
     ffi = lib = None
     _IMPORT_ERROR: Exception | None = exc
 else:

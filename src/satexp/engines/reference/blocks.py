@@ -3,9 +3,10 @@
 from __future__ import annotations
 
 from types import ModuleType
+from typing import Any
 
 from . import actuators, law_brunovsky, law_lagrange, plant_flexible, plant_pendulum, plant_twolink
 
 PLANTS: dict[str, ModuleType] = {"pendulum": plant_pendulum, "twolink": plant_twolink, "flexible": plant_flexible}
 LAWS: dict[str, ModuleType] = {"brunovsky": law_brunovsky, "lagrange": law_lagrange}
-ACTUATORS: dict[str, type] = {"saturation": actuators.Saturation}
+ACTUATORS: dict[str, Any] = {"saturation": actuators.Saturation}
