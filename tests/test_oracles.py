@@ -97,13 +97,15 @@ def test_rk4_global_error_order_four(plant: str) -> None:
 
 def _M(p: params.Params, q: np.ndarray) -> np.ndarray:
     out = ffi.new("double[4]")
-    lib.sx_twolink_M(ffi.addressof(to_c_params(p)[0], "twolink"), ffi.new("double[2]", list(q)), out)
+    cp = to_c_params(p)  # kept alive while C reads its twolink member
+    lib.sx_twolink_M(ffi.addressof(cp[0], "twolink"), ffi.new("double[2]", list(q)), out)
     return np.array(list(out)).reshape(2, 2)
 
 
 def _Vm(p: params.Params, q: np.ndarray, qd: np.ndarray) -> np.ndarray:
     out = ffi.new("double[4]")
-    lib.sx_twolink_Vm(ffi.addressof(to_c_params(p)[0], "twolink"), ffi.new("double[2]", list(q)), ffi.new("double[2]", list(qd)), out)
+    cp = to_c_params(p)  # kept alive while C reads its twolink member
+    lib.sx_twolink_Vm(ffi.addressof(cp[0], "twolink"), ffi.new("double[2]", list(q)), ffi.new("double[2]", list(qd)), out)
     return np.array(list(out)).reshape(2, 2)
 
 
