@@ -114,7 +114,8 @@ void sx_nn_rk4(double *W, int L, int m, const double *sigma, const double *a, do
 typedef enum sx_plant_kind {
     SX_PLANT_PENDULUM = 1, /* pendulum-type Brunovsky system (3.30), Ch. 3 */
     SX_PLANT_TWOLINK = 2,  /* planar two-link arm with disturbance (4.1), (4.25), (4.27), Ch. 4 */
-    SX_PLANT_FLEXIBLE = 3  /* flexible link, slow (6.6) + fast (6.7) subsystems, Appendix A, Ch. 6 */
+    SX_PLANT_FLEXIBLE = 3, /* flexible link, slow (6.6) + fast (6.7) subsystems, Appendix A, Ch. 6 */
+    SX_PLANT_FLEXIBLE_ARM = 4 /* flexible link, the coupled arm M q'' + D q' + K q = B tau (6.45), Ch. 6 */
 } sx_plant_kind;
 
 typedef enum sx_law_kind {
@@ -130,6 +131,12 @@ typedef enum sx_fast_err_kind {
     SX_FASTERR_ZETA = 0,      /* learning signal of (6.35): zeta (the text) */
     SX_FASTERR_ZETA_TILDE = 1 /* zeta_tilde = zeta - zeta_hat (Appendix A) */
 } sx_fast_err_kind;
+
+typedef enum sx_fast_estimator_kind {
+    SX_FASTEST_STABLE = 0,  /* zeta_hat' = (A_S zeta_hat + B_F (u_F + NN_F + K_F zeta))/eps:
+                               error zeta_tilde' = A_S zeta_tilde + B_F (delta_F - NN_F), from (6.31)-(6.32) */
+    SX_FASTEST_APPENDIX = 1 /* zeta_hat' = (A_S zeta_hat + B_F (u_F + NN_F))/eps (Appendix A flexibleFE_dyn) */
+} sx_fast_estimator_kind;
 
 /* --------------------------------------------------------------- params */
 /* One struct per block; sx_params nests them.  The Python mirror
@@ -156,6 +163,12 @@ typedef struct sx_flexible_params { /* Ch. 6, Appendix A's reduced model */
     double Bf[2];        /* Bbar_f1 [2] */
     double zeta0[SX_NF]; /* initial fast state (Appendix A xF) */
 } sx_flexible_params;
+
+typedef struct sx_flexible_arm_params { /* Ch. 6, the coupled arm (6.45), q = [q_r, q_f1, q_f2] */
+    double M[9], D[9], K[9]; /* M q'' + D q' + K q = B tau, [3x3] row-major (6.45) */
+    double B[3];             /* input vector (6.45) */
+    double qf0[2], qf_dot0[2]; /* initial flexible modes q_f, q_f' */
+} sx_flexible_arm_params;
 
 typedef struct sx_actuator_params {
     sx_actuator_kind kind;
@@ -190,6 +203,7 @@ typedef struct sx_fast_params { /* fast loop (6.30), plants with a fast subsyste
     sx_fast_err_kind err;   /* learning signal of (6.35) */
     double zeta_hat0[SX_NF];/* initial estimator state (Appendix A xFE) */
     double uF0;             /* u_F of the sample before t = 0 (NN_F input, Appendix A) */
+    sx_fast_estimator_kind estimator; /* estimator of zeta (zeta_hat) */
 } sx_fast_params;
 
 typedef struct sx_params {
@@ -199,7 +213,8 @@ typedef struct sx_params {
     double x0[2 * SX_MAX_J]; /* initial [q, q'] */
     sx_pendulum_params pendulum;
     sx_twolink_params twolink;
-    sx_flexible_params flexible;
+    sx_flexible_params flexible; /* the reduced model; the fast loop's model on every flexible plant */
+    sx_flexible_arm_params flexible_arm;
     sx_actuator_params actuator;
     sx_controller_params controller;
     sx_nn_params nn;       /* NN (Ch. 3/4) or NN_R (Ch. 6) */
@@ -269,18 +284,20 @@ typedef struct sx_sample {
     double zeta[SX_NF], zeta_hat[SX_NF], zeta_tilde[SX_NF];
     double xi_bar[2], qf[2], qf_dot[2];
     double w_F, v_F, u_F, tau_F, delta_F, nnf_out, nnf_wnorm;
+    double tip; /* tip position (reflected tip, Sec. 6.2): q_r for pinned-pinned modes */
 } sx_sample;
 
 /* Caller-provided signal columns, row-major [n_samples x width]; any may be
  * NULL to skip it.  Widths: ny for x, xd, e; nj for r..nn_out, tau_needed;
  * 1 for the scalars; nw for nn_W; 4 for zeta*; 2 for xi_bar, qf, qf_dot;
- * nwf for nnf_W (the fast signals only where nfast > 0). */
+ * nwf for nnf_W; 1 for tip (the fast signals only where nfast > 0). */
 typedef struct sx_signals {
     double *t;
     double *x, *xd, *e;
     double *r, *w, *v, *u, *tau, *delta, *nn_out, *tau_needed, *nn_wnorm, *nn_W;
     double *zeta, *zeta_hat, *zeta_tilde, *xi_bar, *qf, *qf_dot;
     double *w_F, *v_F, *u_F, *tau_F, *delta_F, *nnf_out, *nnf_wnorm, *nnf_W;
+    double *tip;
 } sx_signals;
 
 /* The instance.  Caller allocates it; fields are private. */

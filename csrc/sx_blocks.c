@@ -6,6 +6,7 @@
 extern const sx_plant_ops sx_plant_pendulum_ops;  /* sx_plant_pendulum.c */
 extern const sx_plant_ops sx_plant_twolink_ops;   /* sx_plant_twolink.c */
 extern const sx_plant_ops sx_plant_flexible_ops;  /* sx_plant_flexible.c */
+extern const sx_plant_ops sx_plant_flexible_arm_ops; /* sx_plant_flexible_arm.c */
 extern const sx_law_ops sx_law_brunovsky_ops;     /* sx_law_brunovsky.c */
 extern const sx_law_ops sx_law_lagrange_ops;      /* sx_law_lagrange.c */
 extern const sx_actuator_ops sx_actuator_saturation_ops; /* sx_actuator.c */
@@ -16,6 +17,7 @@ const sx_plant_ops *sx_plant_lookup(int kind)
     case SX_PLANT_PENDULUM: return &sx_plant_pendulum_ops;
     case SX_PLANT_TWOLINK: return &sx_plant_twolink_ops;
     case SX_PLANT_FLEXIBLE: return &sx_plant_flexible_ops;
+    case SX_PLANT_FLEXIBLE_ARM: return &sx_plant_flexible_arm_ops;
     }
     return NULL;
 }

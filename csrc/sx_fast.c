@@ -1,15 +1,21 @@
 /* sx_fast.c -- the fast loop of the composite controller, Ch. 6, for a plant
  * with a fast subsystem (plant ops nfast = 4: the flexible link):
  *   u_F = -K_F zeta - NN_F - v_F (6.30),  v_F = sign(B_F^T zeta) eps_M (6.34),
- *   tau_F = actuator(u_F) (6.10) on the plant's fast input channel,
+ *   tau_F = actuator(u_F) (6.10) on the plant's own fast input channel, or,
+ *   where the plant has one actuator for both (the coupled arm, fast_in < nj),
+ *   tau = actuator(u_bar + u_F) on that channel and tau_F = tau - tau_bar,
+ *   tau_bar = actuator(u_bar), so that tau = u_bar + delta_bar + u_F + delta_F (6.10),
  *   W_F' = (1/eps)(Gamma sigma_F e^T B_F - h Gamma ||e|| W_F) (6.35) in t = eps eta,
  *   e = zeta (the text) or zeta_tilde (Appendix A),
- * and the estimator of Appendix A (flexibleFE_dyn) with A_S = A_F - B_F K_F
- * (6.32) in place of Appendix A's unstable AS (docs/fidelity.md):
- *   zeta_hat' = (1/eps)(A_S zeta_hat + B_F (u_F + NN_F)).
- * Flexible-mode outputs (Sec. 6.2, (6.9)):
- *   zeta_bar = KH (-Vbar_fr1 q_r' + Bbar_f1 tau),  KH = Ktilde_ff^{-1} Hbar_ff^{-1},
- *   q_f = eps^2 (zeta1 + zeta_bar),  q_f' = eps zeta2.
+ * and the estimator of zeta, with A_S = A_F - B_F K_F (6.32) (docs/fidelity.md):
+ *   stable (from (6.31)-(6.32)):  zeta_hat' = (1/eps)(A_S zeta_hat + B_F (u_F + NN_F + K_F zeta)),
+ *     whose error obeys zeta_tilde' = (1/eps)(A_S zeta_tilde + B_F (delta_F - NN_F));
+ *   appendix (flexibleFE_dyn, A_S in place of its unstable AS):
+ *     zeta_hat' = (1/eps)(A_S zeta_hat + B_F (u_F + NN_F)).
+ * zeta comes from the plant's fast hook (what the controller measures).
+ * Quasi-steady state (Sec. 6.2):
+ *   zeta_bar = KH (-Vbar_fr1 q_r' + Bbar_f1 tau_bar),  KH = Ktilde_ff^{-1} Hbar_ff^{-1};
+ * zeta, q_f and q_f' from the plant (reduced: q_f = eps^2 (zeta1 + zeta_bar) (6.9)).
  * Controller state: zeta_hat [4] (continuous); u_F of the previous sample. */
 #include <math.h>
 #include "sx_internal.h"
@@ -24,6 +30,7 @@ int sx_fast_check(const sx_params *p)
     for (i = 0; i < SX_NF; i++)
         if (!isfinite(f->KF[i]) || !isfinite(f->zeta_hat0[i])) return SX_E_PARAM;
     if (f->err != SX_FASTERR_ZETA && f->err != SX_FASTERR_ZETA_TILDE) return SX_E_PARAM;
+    if (f->estimator != SX_FASTEST_STABLE && f->estimator != SX_FASTEST_APPENDIX) return SX_E_PARAM;
     return SX_OK;
 }
 
@@ -52,27 +59,27 @@ void sx_fast_output(sx_sim *sim, const double *x)
     const sx_flexible_params *q = &p->flexible;
     const sx_fast_params *f = &p->fast;
     const sx_actuator_ops *act = sx_act_of(sim);
-    const int ch = sim->z.nj; /* the plant's fast input channel */
+    const int ch = sx_plant_of(sim)->fast_in; /* the plant's input channel of the fast torque */
     sx_sample *s = &sim->cur;
-    const double *zeta = x + sim->z.ny;
+    double zeta[4];
     const double *zh = sim->state + sim->z.off_c;
     const double *WF = sim->state + sim->z.off_WF;
     const int LF = p->nnf.n_hidden;
-    const double e2 = q->eps * q->eps;
     double xnn[9];
     const double *err;
     int i;
 
+    /* quasi-steady state, Sec. 6.2, from the slow torque tau_bar = sat(u_bar) */
+    xi_bar(q, sim->KH, x[1], s->tau[0], s->xi_bar);
+    /* what the controller measures: zeta and the flexible modes (the plant's hook) */
+    sx_plant_of(sim)->fast(p, x, s->xi_bar, zeta, s->qf, s->qf_dot);
+    /* the tip (reflected tip of Sec. 6.2): q_r - w(L)/L, w(L) = sum_i sin(i pi) q_fi = 0 for the
+     * pinned-pinned modes of Sec. 6.6: the tip lies on the joint angle */
+    s->tip = x[0];
     for (i = 0; i < 4; i++) {
         s->zeta[i] = zeta[i];
         s->zeta_hat[i] = zh[i];
         s->zeta_tilde[i] = zeta[i] - zh[i];
-    }
-    /* flexible-mode outputs, Sec. 6.2 and (6.9) */
-    xi_bar(q, sim->KH, x[1], s->tau[0], s->xi_bar);
-    for (i = 0; i < 2; i++) {
-        s->qf[i] = e2 * (zeta[i] + s->xi_bar[i]);
-        s->qf_dot[i] = q->eps * zeta[2 + i];
     }
 
     if (p->nnf.on) {
@@ -89,11 +96,22 @@ void sx_fast_output(sx_sim *sim, const double *x)
     } else {
         s->w_F = s->v_F = s->nnf_out = s->u_F = 0.0;
     }
-    s->tau_F = act->output(&p->actuator, sim->act + ch * act->nstate, s->t, s->u_F); /* (6.10) */
-    s->delta_F = s->tau_F - s->u_F;
-    sim->h_u[ch] = s->tau_F;
-    sim->h_cmd[ch] = s->u_F;
+    if (ch < sim->z.nj) { /* one actuator for the composite command u_bar + u_F */
+        const double uc = sim->h_cmd[ch] + s->u_F;
+        const double tc = act->output(&p->actuator, sim->act + ch * act->nstate, s->t, uc);
+        s->tau_F = tc - s->tau[ch];       /* the fast share of the one torque, (6.10) */
+        s->delta_F = s->tau_F - s->u_F;
+        sim->h_u[ch] = tc;
+        sim->h_cmd[ch] = uc;
+    } else {              /* the fast subsystem's own input, tau_F = sat(u_F) (6.10) */
+        s->tau_F = act->output(&p->actuator, sim->act + ch * act->nstate, s->t, s->u_F);
+        s->delta_F = s->tau_F - s->u_F;
+        sim->h_u[ch] = s->tau_F;
+        sim->h_cmd[ch] = s->u_F;
+    }
     sim->h_uest = s->u_F + s->nnf_out;        /* Appendix A: BF*(tauF + NNF) with tauF := uF */
+    if (f->estimator == SX_FASTEST_STABLE)    /* + the output injection B_F K_F zeta (docs/fidelity.md) */
+        sim->h_uest = sim->h_uest + sx_vec_dot(f->KF, zeta, 4);
 
     /* (6.35) in t = eps*eta */
     err = f->err == SX_FASTERR_ZETA_TILDE ? s->zeta_tilde : zeta;

@@ -27,6 +27,16 @@ typedef struct sx_plant_ops {
     /* model for the Lagrange law (4.5): fhat = M(q) a + C(q, q') b, the
      * plant M q'' + C q' = tau (+ terms the law leaves to the NN); NULL if none */
     void (*lagrange)(const sx_params *p, const double *x, const double *a, const double *b, double *fhat);
+    /* plants with a fast subsystem (nfast > 0), NULL otherwise: what the
+     * composite controller measures, Sec. 6.2: from the plant state x and the
+     * quasi-steady state zeta_bar [2], the fast state zeta [4] = [zeta1, zeta2]
+     * and the flexible modes q_f [2], q_f' [2] */
+    void (*fast)(const sx_params *p, const double *x, const double *zeta_bar, double *zeta, double *qf,
+                 double *qf_dot);
+    /* the plant input channel of the fast torque: nj = its own input (the
+     * reduced model); < nj = shared with that joint's slow torque through one
+     * actuator, tau = sat(u_bar + u_F) (sx_fast.c) */
+    int fast_in;
 } sx_plant_ops;
 
 /* ------------------------------------------------------------- actuator */
@@ -53,6 +63,12 @@ typedef struct sx_law_ops {
 const sx_plant_ops *sx_plant_lookup(int kind);
 const sx_actuator_ops *sx_actuator_lookup(int kind);
 const sx_law_ops *sx_law_lookup(int kind);
+
+/* the reduced flexible model shared by both flexible plants (sx_plant_flexible.c):
+ * the check of sx_flexible_params and the slow-loop models built from it */
+int sx_flexible_check(const sx_params *p);
+void sx_flexible_affine(const sx_params *p, const double *x, double *f, double *g);
+void sx_flexible_lagrange(const sx_params *p, const double *x, const double *a, const double *b, double *fhat);
 
 /* the fast loop of plants with a fast subsystem (sx_fast.c), Ch. 6 */
 int sx_fast_check(const sx_params *p);

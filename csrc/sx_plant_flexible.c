@@ -18,7 +18,7 @@ static int finite_n(const double *a, int n)
     return 1;
 }
 
-static int check(const sx_params *p)
+int sx_flexible_check(const sx_params *p)
 {
     const sx_flexible_params *q = &p->flexible;
     if (!(q->g != 0.0) || !isfinite(q->g) || !isfinite(q->d) || !(q->eps > 0.0) || !isfinite(q->eps)) return SX_E_PARAM;
@@ -27,6 +27,8 @@ static int check(const sx_params *p)
         return SX_E_PARAM;
     return SX_OK;
 }
+
+static int check(const sx_params *p) { return sx_flexible_check(p); }
 
 static void init(const sx_params *p, double *x)
 {
@@ -62,22 +64,36 @@ static int inverse(const sx_params *p, double t, const double *ref, double *tau)
 }
 
 /* Appendix A's slow loop: Fhat = -0.0091 q_r', g = 0.4541 */
-static void affine(const sx_params *p, const double *x, double *f, double *g)
+void sx_flexible_affine(const sx_params *p, const double *x, double *f, double *g)
 {
     *f = -p->flexible.d * x[1];
     *g = p->flexible.g;
 }
 
 /* (6.15) with F = G = 0: fhat = M_r a + D_r b, M_r = 1/g, D_r = d/g (6.11) */
-static void lagrange(const sx_params *p, const double *x, const double *a, const double *b, double *fhat)
+void sx_flexible_lagrange(const sx_params *p, const double *x, const double *a, const double *b, double *fhat)
 {
     const double Mr = 1.0 / p->flexible.g, Dr = p->flexible.d / p->flexible.g;
     (void)x;
     fhat[0] = Mr * a[0] + Dr * b[0];
 }
 
+/* the fast state is the plant's own: zeta = x[2..6]; q_f = eps^2 (zeta1 + zeta_bar),
+ * q_f' = eps zeta2 (6.9), Appendix A qf, qfp */
+static void fast(const sx_params *p, const double *x, const double *zeta_bar, double *zeta, double *qf,
+                 double *qf_dot)
+{
+    const double eps = p->flexible.eps, e2 = eps * eps;
+    int i;
+    for (i = 0; i < 4; i++) zeta[i] = x[2 + i];
+    for (i = 0; i < 2; i++) {
+        qf[i] = e2 * (zeta[i] + zeta_bar[i]);
+        qf_dot[i] = eps * zeta[2 + i];
+    }
+}
+
 static const char *const labels[] = {"q_r", "q_r_dot", "zeta1_1", "zeta1_2", "zeta2_1", "zeta2_2"};
 
 const sx_plant_ops sx_plant_flexible_ops = {
-    "flexible", 1, 6, 2, 4, labels, check, init, rhs, inverse, affine, lagrange,
+    "flexible", 1, 6, 2, 4, labels, check, init, rhs, inverse, sx_flexible_affine, sx_flexible_lagrange, fast, 1,
 };

@@ -47,5 +47,5 @@ static void affine(const sx_params *p, const double *x, double *f, double *g)
 static const char *const labels[] = {"x1", "x2"};
 
 const sx_plant_ops sx_plant_pendulum_ops = {
-    "pendulum", 1, 2, 1, 0, labels, check, init, rhs, inverse, affine, NULL,
+    "pendulum", 1, 2, 1, 0, labels, check, init, rhs, inverse, affine, NULL, NULL, 0,
 };

@@ -93,5 +93,5 @@ static void lagrange(const sx_params *p, const double *x, const double *a, const
 static const char *const labels[] = {"q1", "q2", "q1_dot", "q2_dot"};
 
 const sx_plant_ops sx_plant_twolink_ops = {
-    "twolink", 2, 4, 2, 0, labels, check, init, rhs, inverse, NULL, lagrange,
+    "twolink", 2, 4, 2, 0, labels, check, init, rhs, inverse, NULL, lagrange, NULL, 0,
 };

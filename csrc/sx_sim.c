@@ -287,6 +287,7 @@ static void store(const sx_sim *sim, long k, const sx_signals *sig)
         PUT1(w_F, s->w_F); PUT1(v_F, s->v_F); PUT1(u_F, s->u_F); PUT1(tau_F, s->tau_F);
         PUT1(delta_F, s->delta_F); PUT1(nnf_out, s->nnf_out); PUT1(nnf_wnorm, s->nnf_wnorm);
         PUT(nnf_W, sim->state + sim->z.off_WF, sim->z.nwf);
+        PUT1(tip, s->tip);
     }
 }
 

@@ -10,7 +10,8 @@ walking its fields, :func:`satexp.engines.cbinding.to_c_params`)::
       dt, t_final, bound, x0
       pendulum: Pendulum     (3.30)
       twolink: TwoLink       (4.25), (4.27)
-      flexible: Flexible     Ch. 6, Appendix A's reduced model
+      flexible: Flexible     Ch. 6, Appendix A's reduced model (the fast loop's model on both flexible plants)
+      flexible_arm: FlexibleArm  Ch. 6, the coupled arm (6.45)
       actuator: Actuator     (1.1)
       reference: Reference   Figs. 5.4, 5.8
       controller: Controller the tracking law (3.9) / (4.7) / (6.16)
@@ -144,7 +145,71 @@ class Flexible:
         return errs
 
 
-PLANT_TYPES: dict[str, type] = {"pendulum": Pendulum, "twolink": TwoLink, "flexible": Flexible}
+M_645 = [2.2024, 0.0517, 0.0410, 0.0517, 0.0026, 0.0036, 0.0410, 0.0036, 0.0080]
+"""(6.45): the mass matrix M of the flexible link, q = [q_r, q_f1, q_f2]."""
+D_645 = [0.0200, 0.0013, 0.0027, 0.0013, 0.0001, 0.0002, 0.0027, 0.0002, 0.0004]
+"""(6.45): the damping matrix D."""
+K_645 = [0.0, 0.0, 0.0, 0.0, 14.0733, 0.0, 0.0, 0.0, 225.1734]
+"""(6.45): the stiffness matrix K."""
+B_645 = [1.0000, 0.0668, 0.1337]
+"""(6.45): the input vector B."""
+
+
+@dataclass
+class FlexibleArm:
+    """The flexible link as the coupled arm of Sec. 6.6: M q'' + D q' + K q = B tau (6.45), F = G = 0.
+
+    q = [q_r, q_f1, q_f2]; the state is [q_r, q_r', q_f1, q_f2, q_f1', q_f2'] and the
+    one input is the saturated joint torque.  The composite controller measures
+    q and q' and forms zeta as Sec. 6.2 defines it (eps^2 zeta = q_f, zeta1 =
+    zeta - zeta_bar, zeta2 = q_f'/eps); its models (the slow loop's and the fast
+    loop's A_F, B_F, zeta_bar) are the reduced model's, from :class:`Flexible`.
+    """
+
+    NJ: ClassVar[int] = 1
+    NX: ClassVar[int] = 6
+    NU: ClassVar[int] = 1
+    NFAST: ClassVar[int] = 4
+    MODELS: ClassVar[tuple[str, ...]] = ("affine", "lagrange")
+    USES: ClassVar[tuple[str, ...]] = ("flexible",)  # the controller's model of the plant
+
+    M: list[float] = field(default_factory=lambda: list(M_645))  # (6.45)
+    D: list[float] = field(default_factory=lambda: list(D_645))  # (6.45)
+    K: list[float] = field(default_factory=lambda: list(K_645))  # (6.45)
+    B: list[float] = field(default_factory=lambda: list(B_645))  # (6.45)
+    qf0: list[float] = field(default_factory=lambda: [0.0, 0.0])  # initial q_f: at rest (docs/fidelity.md)
+    qf_dot0: list[float] = field(default_factory=lambda: [0.0, 0.0])  # initial q_f'
+
+    def validate(self, key: str) -> Errors:
+        """Domain checks (the C core's plant check): M symmetric positive definite."""
+        errs: Errors = []
+        for name, n in (("M", 9), ("D", 9), ("K", 9), ("B", 3), ("qf0", 2), ("qf_dot0", 2)):
+            errs += _length(getattr(self, name), n, f"{key}.{name}", "coupled arm (6.45)")
+        if errs:
+            return errs
+        M = self.M
+        sym = M[1] == M[3] and M[2] == M[6] and M[5] == M[7]
+        if not sym or _chol_fails(M):
+            errs.append(([f"{key}.M"], f"{key}.M (mass matrix of (6.45)) must be symmetric positive definite"))
+        return errs
+
+
+def _chol_fails(M: list[float]) -> bool:
+    """True unless the 3x3 M has a Cholesky factor (the C core's sx_chol_solve test)."""
+    L = [float(v) for v in M]
+    for j in range(3):
+        d = L[j * 3 + j] - sum(L[j * 3 + k] ** 2 for k in range(j))
+        if not (d > 0.0) or not math.isfinite(d):
+            return True
+        d = math.sqrt(d)
+        L[j * 3 + j] = d
+        for i in range(j + 1, 3):
+            L[i * 3 + j] = (L[i * 3 + j] - sum(L[i * 3 + k] * L[j * 3 + k] for k in range(j))) / d
+    return False
+
+
+PLANT_TYPES: dict[str, type] = {"pendulum": Pendulum, "twolink": TwoLink, "flexible": Flexible,
+                                "flexible_arm": FlexibleArm}
 """Plant kind -> its parameter table (the attribute of :class:`Params` of the same name)."""
 PLANTS = tuple(PLANT_TYPES)
 
@@ -282,6 +347,7 @@ class NN:
 
 
 FAST_ERRS = ("zeta", "zeta_tilde")
+FAST_ESTIMATORS = ("stable", "appendix")
 
 
 @dataclass
@@ -295,6 +361,7 @@ class FastLoop:
     err: str = "zeta"  # learning signal of (6.35): "zeta" (the text) or "zeta_tilde" (Appendix A)
     zeta_hat0: list[float] = field(default_factory=lambda: [-0.001] * 4)  # Appendix A xFE
     uF0: float = 1.0  # Appendix A uF[0][0] = 1: u_F before t = 0 (NN_F input)
+    estimator: str = "stable"  # zeta_hat: "stable" (from (6.31)-(6.32)) or "appendix" (flexibleFE_dyn)
 
     def validate(self, key: str) -> Errors:
         """Domain checks."""
@@ -304,6 +371,9 @@ class FastLoop:
                           f"(6.35)), got {self.err!r}"))
         if not self.epsM >= 0:
             errs.append(([f"{key}.epsM"], f"{key}.epsM (robust-term bound of (6.34)) must be >= 0, got {self.epsM!r}"))
+        if self.estimator not in FAST_ESTIMATORS:
+            errs.append(([f"{key}.estimator"], f"{key}.estimator must be one of {', '.join(FAST_ESTIMATORS)}, "
+                          f"got {self.estimator!r}"))
         errs += _length(self.KF, 4, f"{key}.KF", "K_F of (6.30)")
         errs += _length(self.zeta_hat0, 4, f"{key}.zeta_hat0", "estimator state, Appendix A xFE")
         return errs
@@ -326,6 +396,7 @@ class Params:
     pendulum: Pendulum = field(default_factory=Pendulum)
     twolink: TwoLink = field(default_factory=TwoLink)
     flexible: Flexible = field(default_factory=Flexible)
+    flexible_arm: FlexibleArm = field(default_factory=FlexibleArm)
     actuator: Actuator = field(default_factory=Actuator)
     reference: Reference = field(default_factory=Reference)
     controller: Controller = field(default_factory=Controller)
@@ -454,6 +525,8 @@ def check_params(p: Params) -> Errors:
     errs += law
     errs += _length(p.x0, p.ny, "x0", f"initial [q, q'] of plant {p.plant!r}", also="plant")
     errs += getattr(p, p.plant).validate(p.plant)
+    for other in getattr(p.plant_type, "USES", ()):  # tables the plant's controller model reads
+        errs += getattr(p, other).validate(other)
     errs += p.actuator.validate("actuator")
     errs += p.reference.validate("reference", p.nj)
     errs += p.nn.validate("nn")
@@ -536,7 +609,7 @@ def signal_width(p: Params) -> int:
     """Doubles written per sample into the signal columns (every signal, plus t)."""
     z = sizes(p)
     base = 1 + 3 * z.ny + 8 * z.nj + 1 + z.nw  # t, x xd e, r w v u tau delta nn_out tau_needed, ||W||, W
-    fast = (3 * 4 + 3 * 2 + 7 + z.nwf) if z.nfast else 0
+    fast = (3 * 4 + 3 * 2 + 7 + z.nwf + 1) if z.nfast else 0  # ... + tip
     return base + fast
 
 
@@ -595,7 +668,7 @@ def size_errors(p: Params) -> Errors:
 
 # ------------------------------------------------------------ from a dict
 _NESTED: dict[str, type] = {
-    "pendulum": Pendulum, "twolink": TwoLink, "flexible": Flexible, "actuator": Actuator,
+    "pendulum": Pendulum, "twolink": TwoLink, "flexible": Flexible, "flexible_arm": FlexibleArm, "actuator": Actuator,
     "reference": Reference, "controller": Controller, "nn": NN, "fast": FastLoop, "nnf": NN,
 }
 

@@ -91,25 +91,31 @@ def catalogue(p: Params) -> list[SignalInfo]:
         out += [
             SignalInfo("zeta", "fast", "zeta", z, "1", "fast state zeta = [zeta1, zeta2] (6.7)"),
             SignalInfo("zeta_hat", "fast", "zeta_hat", tuple(s + "_hat" for s in z), "1",
-                       "estimator state (Appendix A xFE, A_S of (6.32))"),
+                       "estimator state (fast.estimator: stable, from (6.31)-(6.32), or Appendix A xFE)"),
             SignalInfo("zeta_tilde", "fast", "zeta_tilde", tuple(s + "_tilde" for s in z), "1",
                        "zeta - zeta_hat (NN_F input, Sec. 6.5)"),
             SignalInfo("xi_bar", "fast", "xi_bar", ("xi_bar1", "xi_bar2"), "1", "quasi-steady state zeta_bar (Sec. 6.2)"),
-            SignalInfo("qf", "fast", "qf", ("qf1", "qf2"), "1", "flexible modes q_f = eps^2 (zeta1 + zeta_bar) (6.9)"),
-            SignalInfo("qf_dot", "fast", "qf_dot", ("qf1_dot", "qf2_dot"), "1/s", "flexible mode rates eps zeta2"),
+            SignalInfo("qf", "fast", "qf", ("qf1", "qf2"), "1",
+                       "flexible modes q_f: eps^2 (zeta1 + zeta_bar) (6.9) on the reduced model, the state on the arm"),
+            SignalInfo("qf_dot", "fast", "qf_dot", ("qf1_dot", "qf2_dot"), "1/s",
+                       "flexible mode rates q_f': eps zeta2 on the reduced model, the state on the arm"),
             SignalInfo("w_F", "fast", "w_F", ("w_F",), tu, "fast stabiliser -K_F zeta (6.30)"),
             SignalInfo("v_F", "fast", "v_F", ("v_F",), tu, "fast robust term (6.34)"),
             SignalInfo("u_F", "fast", "u_F", ("u_F",), tu, "fast command (6.30)"),
-            SignalInfo("tau_F", "fast", "tau_F", ("tau_F",), tu, "fast actuator output sat(u_F) (6.10)"),
+            SignalInfo("tau_F", "fast", "tau_F", ("tau_F",), tu,
+                       "fast torque (6.10): sat(u_F) on its own channel; sat(u + u_F) - sat(u) on one shared actuator"),
             SignalInfo("delta_F", "fast", "delta_F", ("delta_F",), tu, "tau_F - u_F (6.10)"),
             SignalInfo("nnf_out", "fast_nn", "output", ("nnF",), tu, "NN_F output W_F^T sigma (6.30)"),
             SignalInfo("nnf_wnorm", "fast_nn", "weight_norm", ("||W_F||_F",), "1", "Frobenius norm of W_F"),
             SignalInfo("nnf_W", "fast_nn", "weights", tuple(f"WF[{i}]" for i in range(nwf)), "1",
                        "NN_F second-layer weights W_F [(LF+1)]"),
+            SignalInfo("tip", "plant", "tip", ("tip",), "rad",
+                       "tip position: the reflected tip q_r - w(L)/L of Sec. 6.2; w(L) = 0 for the pinned-pinned "
+                       "modes of Sec. 6.6, so the tip is the joint angle q_r (Figs. 6.3, 6.6, 6.11, 6.14)"),
         ]
     return out
 
 
 SIGNAL_NAMES_BASE = ("x", "xd", "e", "r", "w", "v", "u", "tau", "delta", "tau_needed", "nn_out", "nn_wnorm", "nn_W")
 SIGNAL_NAMES_FAST = ("zeta", "zeta_hat", "zeta_tilde", "xi_bar", "qf", "qf_dot", "w_F", "v_F", "u_F",
-                     "tau_F", "delta_F", "nnf_out", "nnf_wnorm", "nnf_W")
+                     "tau_F", "delta_F", "nnf_out", "nnf_wnorm", "nnf_W", "tip")

@@ -4,8 +4,9 @@ from __future__ import annotations
 
 from types import ModuleType
 
-from . import actuators, law_brunovsky, law_lagrange, plant_flexible, plant_pendulum, plant_twolink
+from . import actuators, law_brunovsky, law_lagrange, plant_flexible, plant_flexible_arm, plant_pendulum, plant_twolink
 
-PLANTS: dict[str, ModuleType] = {"pendulum": plant_pendulum, "twolink": plant_twolink, "flexible": plant_flexible}
+PLANTS: dict[str, ModuleType] = {"pendulum": plant_pendulum, "twolink": plant_twolink, "flexible": plant_flexible,
+                                 "flexible_arm": plant_flexible_arm}
 LAWS: dict[str, ModuleType] = {"brunovsky": law_brunovsky, "lagrange": law_lagrange}
 ACTUATORS: dict[str, type] = {"saturation": actuators.Saturation}

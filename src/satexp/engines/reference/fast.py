@@ -1,9 +1,12 @@
 """The fast loop of the composite controller, Ch. 6: the mirror of ``sx_fast.c``.
 
 u_F = -K_F zeta - NN_F - v_F (6.30), v_F = sign(B_F^T zeta) eps_M (6.34),
-tau_F = actuator(u_F) (6.10), W_F' = (1/eps)(Gamma sigma_F e^T B_F - h Gamma ||e|| W_F)
-(6.35); the estimator zeta_hat' = (A_S zeta_hat + B_F (u_F + NN_F)) / eps with
-A_S = A_F - B_F K_F (6.32); flexible-mode outputs of Sec. 6.2 and (6.9).
+tau_F = actuator(u_F) (6.10) on the plant's own fast channel, or tau = actuator(u_bar + u_F)
+on a channel shared with the slow torque and tau_F = tau - tau_bar;
+W_F' = (1/eps)(Gamma sigma_F e^T B_F - h Gamma ||e|| W_F) (6.35); the estimator
+zeta_hat' = (A_S zeta_hat + B_F uest) / eps with A_S = A_F - B_F K_F (6.32),
+uest = u_F + NN_F (+ K_F zeta for the stable estimator); zeta, q_f, q_f' from the
+plant's ``fast`` hook (Sec. 6.2).
 """
 
 from __future__ import annotations
@@ -41,17 +44,19 @@ def robust(p: Params, zeta: Vec) -> float:
     return sign(dot(p.flexible.BF, zeta)) * p.fast.epsM if p.fast.robust else 0.0
 
 
-def output(p: Params, kh: Vec, VF: Vec, vF0: Vec, x: Vec, zh: Vec, WF: Vec, tau: float, uF_prev: float,
-           act: object, act_state: Vec, t: float) -> dict[str, object]:
-    """Every fast-loop signal of one sample, the held inputs and the learning signal of (6.35)."""
+def output(p: Params, plant: object, kh: Vec, VF: Vec, vF0: Vec, x: Vec, zh: Vec, WF: Vec, tau: float,
+           u_slow: float, uF_prev: float, act: object, act_state: Vec, t: float) -> dict[str, object]:
+    """Every fast-loop signal of one sample, the held inputs and the learning signal of (6.35).
+
+    ``tau`` and ``u_slow`` are tau_bar = sat(u_bar) and u_bar of the channel the
+    fast torque shares (the coupled arm), or of joint 0; the returned ``u_in``
+    and ``cmd_in`` are what the plant's fast input channel gets.
+    """
     q, f = p.flexible, p.fast
-    zeta = x[2:6]
     LF = p.nnf.n_hidden
+    xb = xi_bar(p, kh, x[1], tau)  # Sec. 6.2, from the slow torque
+    zeta, qf, qf_dot = plant.fast(p, x, xb)  # type: ignore[attr-defined]  # what the controller measures
     zt = [zeta[i] - zh[i] for i in range(4)]
-    xb = xi_bar(p, kh, x[1], tau)
-    e2 = q.eps * q.eps
-    qf = [e2 * (zeta[i] + xb[i]) for i in range(2)]  # (6.9)
-    qf_dot = [q.eps * zeta[2 + i] for i in range(2)]
     sF = sigma(VF, vF0, 9, LF, zeta + zt + [uF_prev]) if p.nnf.on else []  # Appendix A x_NNF
     if f.on and not p.controller.open_loop:
         wF = w_F(p, zeta)
@@ -60,13 +65,23 @@ def output(p: Params, kh: Vec, VF: Vec, vF0: Vec, x: Vec, zh: Vec, WF: Vec, tau:
         uF = wF - nnf - vF  # (6.30)
     else:
         wF = vF = nnf = uF = 0.0
-    tauF = act.output(p.actuator, act_state, t, uF)  # type: ignore[attr-defined]  # (6.10)
+    if plant.fast_in < p.nj:  # type: ignore[attr-defined]  # one actuator for u_bar + u_F
+        uc = u_slow + uF
+        tc = act.output(p.actuator, act_state, t, uc)  # type: ignore[attr-defined]
+        tauF = tc - tau  # the fast share of the one torque (6.10)
+        u_in, cmd_in = tc, uc
+    else:  # the fast subsystem's own input: tau_F = sat(u_F) (6.10)
+        tauF = act.output(p.actuator, act_state, t, uF)  # type: ignore[attr-defined]
+        u_in, cmd_in = tauF, uF
+    uest = uF + nnf  # Appendix A: BF*(tauF + NNF) with tauF := uF
+    if f.estimator == "stable":  # + the output injection B_F K_F zeta (docs/fidelity.md)
+        uest = uest + dot(f.KF, zeta)
     err = zt if f.err == "zeta_tilde" else zeta
     aF = p.nnf.S * dot(err, q.BF) / q.eps if p.nnf.on else 0.0  # (6.35)
     cF = p.nnf.k * p.nnf.S * norm(err) / q.eps if (p.nnf.on and p.nnf.emod) else 0.0
     return {"zeta": list(zeta), "zeta_hat": list(zh), "zeta_tilde": zt, "xi_bar": xb, "qf": qf, "qf_dot": qf_dot,
             "w_F": wF, "v_F": vF, "u_F": uF, "tau_F": tauF, "delta_F": tauF - uF, "nnf_out": nnf,
-            "sigmaF": sF, "uest": uF + nnf, "aF": aF, "cF": cF}
+            "sigmaF": sF, "uest": uest, "aF": aF, "cF": cF, "tip": x[0], "u_in": u_in, "cmd_in": cmd_in}
 
 
 def rhs(p: Params, AS: Vec, zh: Vec, uest: float) -> Vec:

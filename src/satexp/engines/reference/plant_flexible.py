@@ -10,6 +10,8 @@ from ...core.params import Params
 from .linalg import Vec, mat_vec
 
 labels = ("q_r", "q_r_dot", "zeta1_1", "zeta1_2", "zeta2_1", "zeta2_2")
+fast_in = 1
+"""The fast torque has its own input channel (Appendix A's flexibleF_dyn)."""
 
 
 def init(p: Params) -> Vec:
@@ -39,3 +41,11 @@ def lagrange(p: Params, x: Vec, a: Vec, b: Vec) -> Vec:
     """(6.15) with F = G = 0: fhat = M_r a + D_r b, M_r = 1/g, D_r = d/g (6.11)."""
     Mr, Dr = 1.0 / p.flexible.g, p.flexible.d / p.flexible.g
     return [Mr * a[0] + Dr * b[0]]
+
+
+def fast(p: Params, x: Vec, zeta_bar: Vec) -> tuple[Vec, Vec, Vec]:
+    """zeta = x[2:6] (the plant's own); q_f = eps^2 (zeta1 + zeta_bar), q_f' = eps zeta2 (6.9)."""
+    eps = p.flexible.eps
+    e2 = eps * eps
+    zeta = list(x[2:6])
+    return zeta, [e2 * (zeta[i] + zeta_bar[i]) for i in range(2)], [eps * zeta[2 + i] for i in range(2)]

@@ -113,14 +113,20 @@ def output(inst: Instance, ref: Vec, k: int, held: Held) -> Signals:
                     "nn_wnorm": norm(W) if p.nn.on else inst.wnorm0, "nn_W": list(W)}
     if z.nfast:
         WF = s[z.off_WF:z.nstate]
-        fo = fast.output(p, inst.KH, inst.VF, inst.vF0, x, s[z.off_c:z.off_c + 4], WF, tau[0], inst.uF_prev,
-                         inst.act, inst.act_state[z.nj], t)
-        held.u.append(fo["tau_F"])  # type: ignore[arg-type]
-        held.cmd.append(fo["u_F"])  # type: ignore[arg-type]
+        ch = inst.plant.fast_in  # type: ignore[attr-defined]  # the plant's input channel of the fast torque
+        shared = ch < z.nj
+        fo = fast.output(p, inst.plant, inst.KH, inst.VF, inst.vF0, x, s[z.off_c:z.off_c + 4], WF,
+                         tau[ch] if shared else tau[0], u[ch] if shared else 0.0, inst.uF_prev,
+                         inst.act, inst.act_state[ch], t)
+        if shared:
+            held.u[ch], held.cmd[ch] = fo["u_in"], fo["cmd_in"]  # type: ignore[assignment]
+        else:
+            held.u.append(fo["u_in"])  # type: ignore[arg-type]
+            held.cmd.append(fo["cmd_in"])  # type: ignore[arg-type]
         held.uest, held.aF, held.cF, held.uF = fo["uest"], fo["aF"], fo["cF"], fo["u_F"]  # type: ignore[assignment]
         held.sigmaF = fo["sigmaF"]  # type: ignore[assignment]
         for key in ("zeta", "zeta_hat", "zeta_tilde", "xi_bar", "qf", "qf_dot", "w_F", "v_F", "u_F", "tau_F",
-                    "delta_F", "nnf_out"):
+                    "delta_F", "nnf_out", "tip"):
             out[key] = fo[key]  # type: ignore[assignment]
         out["nnf_wnorm"] = norm(WF) if p.nnf.on else inst.wfnorm0
         out["nnf_W"] = list(WF)
