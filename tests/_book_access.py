@@ -119,6 +119,13 @@ FIELD: dict[str, str] = {
     "Hff_inv": "flexible.Hff_inv",
     "Vfr": "flexible.Vfr",
     "Bf": "flexible.Bf",
+    # flexible link, the coupled arm (6.45)
+    "arm_M": "flexible_arm.M",
+    "arm_D": "flexible_arm.D",
+    "arm_K": "flexible_arm.K",
+    "arm_B": "flexible_arm.B",
+    "arm_qf0": "flexible_arm.qf0",
+    "arm_qf_dot0": "flexible_arm.qf_dot0",
     # initial conditions
     "x0": "x0",
     "zeta0": "flexible.zeta0",
@@ -145,6 +152,7 @@ FIELD: dict[str, str] = {
     "robust_F": "fast.robust",
     "epsM": "fast.epsM",
     "fast_err": "fast.err",
+    "fast_estimator": "fast.estimator",
     "nnf_on": "nnf.on",
     "nnf_emod": "nnf.emod",
     "nnf_L": "nnf.n_hidden",

@@ -43,8 +43,11 @@ NOT_FLEXIBLE = {
     name: NA("flexible link only (Ch. 6)")
     for name in ("flex_d", "flex_g", "eps", "AF", "BF", "KffT_inv", "Hff_inv", "Vfr", "Bf", "zeta0",
                  "zeta_hat0", "uF0", "KF", "robust_F", "epsM", "fast_err", "nnf_emod", "nnf_L",
-                 "nnf_Gamma", "nnf_h", "nnf_v_range", "nnf_v0_range")
+                 "nnf_Gamma", "nnf_h", "nnf_v_range", "nnf_v0_range", "fast_estimator",
+                 "arm_M", "arm_D", "arm_K", "arm_B", "arm_qf0", "arm_qf_dot0")
 }
+NOT_ARM = {name: NA("the coupled arm (6.45) only (plant flexible_arm)")
+           for name in ("arm_M", "arm_D", "arm_K", "arm_B", "arm_qf0", "arm_qf_dot0")}
 NOT_PENDULUM = {name: NA("pendulum (3.30) only") for name in ("pend_a", "pend_b", "pend_g")}
 NOT_TWOLINK = {name: NA("two-link arm (4.25), (4.27) only") for name in ("m1", "m2", "l1", "l2", "td_amp", "td_omega")}
 SINE_ONLY = {name: NA("used by reference kind 'sine' only") for name in ("ref_amp", "ref_omega", "ref_phase")}
@@ -173,7 +176,25 @@ FLEX_ALL: dict[str, Any] = {
                 dev="Sec. 6.6 says NN_F has four input neurons; Appendix A's 9 inputs are used "
                     "(docs/fidelity.md 'NN_F input')"),
     "nj": B(1, "Sec. 6.6: one output neuron; a single link"),
-    **NOT_PENDULUM, **NOT_TWOLINK, **EVERYWHERE_NA,
+    "fast_estimator": B("stable", "(6.31)-(6.32): A_S = A_F - B_F K_F stable; the text gives no estimator",
+                        dev="the estimator zeta_hat is derived from (6.31)-(6.32) (docs/fidelity.md "
+                            "'Estimator of zeta'); Appendix A's flexibleFE_dyn is the 'appendix' variant"),
+    **NOT_PENDULUM, **NOT_TWOLINK, **NOT_ARM, **EVERYWHERE_NA,
+}
+# the coupled arm (6.45), typed from Sec. 6.6
+ARM_645: dict[str, Any] = {
+    "plant": B("flexible_arm", "Sec. 6.6: 'A single link flexible arm ... The model with two flexible modes' (6.45)",
+               dev="the coupled arm as the truth plant, where Appendix A simulates the reduced model "
+                   "(docs/fidelity.md 'Flexible-link model')"),
+    "arm_M": B([2.2024, 0.0517, 0.0410, 0.0517, 0.0026, 0.0036, 0.0410, 0.0036, 0.0080], "(6.45): M"),
+    "arm_D": B([0.0200, 0.0013, 0.0027, 0.0013, 0.0001, 0.0002, 0.0027, 0.0002, 0.0004], "(6.45): D"),
+    "arm_K": B([0.0, 0.0, 0.0, 0.0, 14.0733, 0.0, 0.0, 0.0, 225.1734], "(6.45): K"),
+    "arm_B": B([1.0000, 0.0668, 0.1337], "(6.45): B"),
+    "arm_qf0": B([0.0, 0.0], "Sec. 6.6 (no initial condition given)",
+                 dev="ASSUMPTION: the arm starts at rest, undeformed (docs/fidelity.md 'Flexible-link model')"),
+    "arm_qf_dot0": B([0.0, 0.0], "Sec. 6.6 (no initial condition given)",
+                     dev="ASSUMPTION: the arm starts at rest (docs/fidelity.md 'Flexible-link model')"),
+    "zeta0": NA("reduced model's initial fast state; the arm starts from arm_qf0, arm_qf_dot0"),
 }
 TEXT_KF = [-0.01085, 0.1223, 0.0047, 0.0474]
 APPENDIX_KF = [-0.18479716427186, 1.12229191902755, 0.04679366635748, 0.47433958126960]
@@ -213,6 +234,8 @@ FLEX_SINE_APPX: dict[str, Any] = {
     "nnf_Gamma": B(18.0, "Appendix A: double tuning_G = 18"),
     "nnf_h": B(0.2, "Appendix A: double h = 0.2"),
     "nnf_v0_range": B((-15.0, 15.0), "Appendix A: vF0_min = -15.0; vF0_max = 15.0"),
+    "fast_estimator": B("appendix", "Appendix A flexibleFE_dyn: xdot = (1/eps)(AS x + BF*(tauF + NNF)), tauF = uF",
+                        dev="AS replaced by the stable A_S = A_F - B_F K_F (6.32) (docs/fidelity.md A6)"),
 }
 FLEX_SINE = {
     "pd": {
@@ -306,6 +329,8 @@ FLEX_ACCEL = {
         "KF": B(TEXT_KF, "Sec. 6.6.2: K_F = [-0.01085 0.1223 0.0047 0.0474]"),
     },
 }
+FLEX_SINE["pd_arm"] = {**FLEX_SINE["pd"], **ARM_645}
+FLEX_SINE["nn_arm"] = {**FLEX_SINE["nn"], **ARM_645}
 FLEX_ACCEL["nn"] = {
     **FLEX_ACCEL["pd"],
     "nn_on": B(True, "Sec. 6.6.2: 'With the NN saturation compensation included' (Figs. 6.14-6.16)"),
@@ -319,6 +344,9 @@ FLEX_ACCEL["nn"] = {
     "robust_F": B(True, "(6.34) with eps_M = 1 (6.51)"),
     "epsM": B(1.0, "(6.51): eps_M = 1"),
 }
+
+FLEX_ACCEL["pd_arm"] = {**FLEX_ACCEL["pd"], **ARM_645}
+FLEX_ACCEL["nn_arm"] = {**FLEX_ACCEL["nn"], **ARM_645}
 
 BOOK: dict[str, dict[str, dict[str, Any]]] = {
     "pendulum": {
