@@ -474,6 +474,25 @@ def _runs_dir_arg(p: argparse.ArgumentParser) -> None:
                    help="directory of runs and registry.sqlite (default: $SATEXP_RUNS_DIR or ./runs)")
 
 
+def cmd_claims(args: argparse.Namespace) -> int:
+    """``satexp claims flexible``: weigh Sec. 6.6's "more than five times" over seeds into docs/fidelity.md."""
+    from pathlib import Path
+
+    from .experiments import claims
+
+    doc = Path(args.doc)
+    if args.check:
+        want = claims.render(args.seeds)
+        if claims.current(doc) != want:
+            print(f"{doc}: the claims table is out of date; run `satexp claims flexible`", file=sys.stderr)
+            return EXIT_FAILED
+        print(f"{doc}: the claims table is up to date")
+        return EXIT_OK
+    print(claims.write(doc, args.seeds))
+    print(f"written into {doc}")
+    return EXIT_OK
+
+
 def build_parser() -> argparse.ArgumentParser:
     """The argparse parser of ``satexp`` (one sub-parser per command, each with an example)."""
     fmt = argparse.RawDescriptionHelpFormatter
@@ -554,6 +573,17 @@ def build_parser() -> argparse.ArgumentParser:
     p.add_argument("--web", action="store_true", help="web viewer in the browser instead of the native one")
     _runs_dir_arg(p)
     p.set_defaults(func=cmd_view)
+
+    p = sub.add_parser("claims", help="weigh a claim of the text over seeds into docs/fidelity.md",
+                       formatter_class=fmt,
+                       epilog="examples:\n  satexp claims flexible            # Sec. 6.6 'more than five times', "
+                              "20 seeds\n  satexp claims flexible --check    # exit 1 if the table in the doc is stale")
+    p.add_argument("claim", choices=("flexible",), help="flexible: Sec. 6.6, PD vs NN on both flexible plants")
+    p.add_argument("--seeds", type=int, default=20, metavar="N", help="seeds 0..N-1 (default 20)")
+    p.add_argument("--doc", default="docs/fidelity.md", metavar="FILE",
+                   help="Markdown file to write the table into, between its markers (default docs/fidelity.md)")
+    p.add_argument("--check", action="store_true", help="only check that the table in FILE is current")
+    p.set_defaults(func=cmd_claims)
 
     p = sub.add_parser("export", help="export a run's signals as CSV or Parquet", formatter_class=fmt,
                        epilog="example:\n  satexp export latest --format parquet")

@@ -134,7 +134,7 @@ def case_metrics(p: Params, res: SimResult) -> dict[str, float]:
     m["W_norm_final"] = float(wn[-1]) if n else math.nan
     m["W_norm_max"] = float(np.max(wn)) if n else math.nan
 
-    if p.plant == "flexible":
+    if p.nfast:  # the flexible link, reduced model or coupled arm
         qf = _cols(sig["qf"])
         for j, lab in enumerate(labels["qf"]):
             m[f"{lab}_rms"] = rms(qf[:, j])
