@@ -62,7 +62,7 @@ def test_run_directory_contents(tmp_path: Path, capsys: pytest.CaptureFixture[st
     assert not (d / f"{d.name}.rrd").exists()  # --no-record
     spec = json.loads((d / "spec.json").read_text())
     assert spec["experiment"] == "flexible_sine" and spec["seed"] == 0 and spec["engine"] == "c"
-    assert set(spec["cases"]) == {"pd", "nn", "pd_appendix", "nn_appendix"}
+    assert set(spec["cases"]) == {"pd", "nn", "pd_appendix", "nn_appendix", "pd_arm", "nn_arm"}
     sig = load_npz(d / "signals.npz")
     for case, cd in spec["cases"].items():
         p = from_dict(cd["params"])
