@@ -185,6 +185,8 @@ def test_tau_needed_against_finite_differences_of_the_plant(name: str) -> None:
             acc = (-a * q[:, 0] ** 3 - b * qd[:, 0] + g * tn[:, 0]).reshape(-1, 1)
         elif p.plant == "flexible":
             acc = (-p.flexible.d * qd[:, 0] + p.flexible.g * tn[:, 0]).reshape(-1, 1)
+        elif p.plant == "flexible_arm":  # the rigid-body row of (6.45) with q_f = 0: M_rr q'' + D_rr q' = tau
+            acc = ((tn[:, 0] - p.flexible_arm.D[0] * qd[:, 0]) / p.flexible_arm.M[0]).reshape(-1, 1)
         else:
             acc = np.empty_like(q)
             for k in range(q.shape[0]):
