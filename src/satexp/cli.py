@@ -1,4 +1,4 @@
-"""The ``satexp`` command line: list, run, runs, show, compare, rerun, view, export.
+"""The ``satexp`` command line: list, run, runs, show, compare, rerun, view, export, registry, sweep, sweep-report.
 
 Every user error (unknown experiment, case, engine or key, unparsable value,
 empty seed range, a bad spec, an unknown run) is one line,
@@ -126,7 +126,7 @@ def cmd_list(args: argparse.Namespace) -> int:
         t.add_column(col, overflow="fold")
     for name, path in found.items():
         try:
-            s = load_spec(path)
+            s = _guard_spec(path, load_spec)
         except SatexpError as e:
             t.add_row(_e(name), "-", f"[red]invalid spec[/red]: {_e(str(e))}", "")
             continue
@@ -135,6 +135,26 @@ def cmd_list(args: argparse.Namespace) -> int:
         t.add_row(f"[bold]{_e(name)}[/bold]\n{_e(s.meta.title)}", _e(s.meta.section), cases, figs)
     _console().print(t)
     return EXIT_OK
+
+
+def _guard_spec(path: Path, load: Any) -> Any:
+    """``load(path)``, with an unreadable or non-UTF-8 file as one line naming it."""
+    try:
+        return load(path)
+    except UnicodeDecodeError as e:
+        raise SatexpError(f"{path}: not UTF-8 ({e.reason} at byte {e.start})") from None
+    except OSError as e:
+        from .runs.durable import os_error
+
+        raise os_error(path, e, "reading") from None
+
+
+def _load_experiment(name: str) -> Any:
+    """:func:`satexp.experiments.load_experiment`, OS and encoding errors as one line."""
+    from .experiments import experiment_path
+    from .experiments.spec import load_spec
+
+    return _guard_spec(experiment_path(name), load_spec)
 
 
 def _case_line(case: str, m: dict[str, Any], status: str) -> str:
@@ -146,10 +166,9 @@ def _case_line(case: str, m: dict[str, Any], status: str) -> str:
 def cmd_run(args: argparse.Namespace) -> int:
     """``satexp run``: run every (or the chosen) case of an experiment, one run per seed."""
     from . import runs
-    from .experiments import load_experiment
     from .experiments.spec import parse_override
 
-    spec = load_experiment(args.experiment)
+    spec = _load_experiment(args.experiment)
     overrides = [parse_override(s) for s in args.set or []]
     if args.seeds is not None:
         seeds: list[int | str] = list(runs.parse_seed_range(args.seeds))
@@ -189,9 +208,15 @@ def _registry(args: argparse.Namespace) -> Any:
     from .runs.registry import FILENAME, Registry
 
     runs_dir = Path(args.runs_dir)
+    if runs_dir.exists() and not runs_dir.is_dir():
+        raise SatexpError(f"--runs-dir {runs_dir}: not a directory")
+    reg = Registry(runs_dir)
+    why = reg.diagnose()
+    if why:
+        raise reg._damaged(why)
     if not (runs_dir / FILENAME).is_file():
         return None
-    return Registry(runs_dir)
+    return reg
 
 
 def cmd_runs(args: argparse.Namespace) -> int:
@@ -239,8 +264,10 @@ def cmd_runs(args: argparse.Namespace) -> int:
                 elif first == case and rest in m:
                     per.append(_fmt(m[rest]))
             cells.append("\n".join(per) or "-")
-        status = r["status"]
-        style = {"ok": "green", "diverged": "red", "failed": "red", "interrupted": "yellow"}.get(status, "")
+        status = r["status"] + (f" ({r['note']})" if r.get("note") and r["status"] != "running" or
+                                str(r.get("note", "")).startswith("on host") else "")
+        style = {"ok": "green", "diverged": "red", "failed": "red", "interrupted": "yellow",
+                 "crashed": "red"}.get(r["status"], "")
         t.add_row(_e(r["run_id"]), _e(r["experiment"]), _e(r["seed"]), _e(r["engine"]),
                   f"[{style}]{_e(status)}[/{style}]" if style else _e(status),
                   (r["started"] or "")[:19].replace("T", " "), _fmt(r["wall_s"]), *[_e(c) for c in cells])
@@ -466,6 +493,166 @@ def cmd_export(args: argparse.Namespace) -> int:
     return EXIT_OK
 
 
+def cmd_registry(args: argparse.Namespace) -> int:
+    """``satexp registry check|rebuild``: the registry against the run folders."""
+    from .runs import repair
+
+    runs_dir = Path(args.runs_dir)
+    if runs_dir.exists() and not runs_dir.is_dir():
+        raise SatexpError(f"--runs-dir {runs_dir}: not a directory")
+    if args.action == "check":
+        rep = repair.check(runs_dir)
+        if rep.damaged:
+            print(f"registry {runs_dir / 'registry.sqlite'}: DAMAGED -- {rep.damaged}")
+            print(f"  run `satexp registry rebuild --runs-dir {runs_dir}` to rebuild it from the "
+                  f"{rep.n_folders} run folders")
+            return EXIT_FAILED
+        for line in rep.problems:
+            print(f"  {line}")
+        print(f"registry {runs_dir}: {rep.n_rows} rows, {rep.n_folders} run folders, "
+              + ("consistent" if rep.ok else f"{len(rep.problems)} problems"))
+        return EXIT_OK if rep.ok else EXIT_FAILED
+    n, nsw, old = repair.rebuild(runs_dir)
+    print(f"rebuilt {runs_dir / 'registry.sqlite'}: {n} runs, {nsw} sweeps"
+          + (f" (previous file kept as {old})" if old else ""))
+    return EXIT_OK
+
+
+class _SweepProgress:
+    """A rich progress bar of a sweep: runs done, runs per second, ETA (only on a terminal)."""
+
+    def __init__(self, label: str, enabled: bool) -> None:
+        self.label, self.enabled = label, enabled and sys.stderr.isatty()
+        self.bar: Any = None
+        self.task: Any = None
+        self.t0 = time.perf_counter()
+
+    def __call__(self, done: int, total: int) -> None:
+        if not self.enabled:
+            return
+        if self.bar is None:
+            from rich.progress import (BarColumn, MofNCompleteColumn, Progress, TextColumn, TimeElapsedColumn,
+                                       TimeRemainingColumn)
+
+            self.bar = Progress(TextColumn("{task.description}"), BarColumn(), MofNCompleteColumn(),
+                                TextColumn("{task.fields[rate]} runs/s"), TimeElapsedColumn(),
+                                TextColumn("ETA"), TimeRemainingColumn(), console=_console(stderr=True),
+                                transient=True)
+            self.bar.start()
+            self.task = self.bar.add_task(self.label, total=total, rate="-")
+            self.t0 = time.perf_counter()
+        dt = time.perf_counter() - self.t0
+        self.bar.update(self.task, completed=done, rate=f"{done / dt:.1f}" if dt > 0 and done else "-")
+
+    def close(self) -> None:
+        """Remove the bar."""
+        if self.bar is not None:
+            self.bar.stop()
+            self.bar = None
+
+
+def cmd_sweep(args: argparse.Namespace) -> int:
+    """``satexp sweep``: every (seed, grid point, case) as one run, on a process pool or Dask."""
+    import json as _json
+
+    from .runs import parse_seed_range
+    from .runs.registry import Registry
+    from .runs.sweep import plan, run_sweep
+
+    runs_dir = Path(args.runs_dir)
+    experiment, seeds_arg = args.experiment, args.seeds
+    cases, grid, sets, engine = args.case or None, args.grid or [], args.set or [], args.engine
+    if args.resume:
+        if runs_dir.exists() and not runs_dir.is_dir():
+            raise SatexpError(f"--runs-dir {runs_dir}: not a directory")
+        sw = Registry(runs_dir).sweep(args.resume) if (runs_dir / "registry.sqlite").exists() else None
+        if sw is None:
+            raise SatexpError(f"--resume {args.resume}: no such sweep in {runs_dir}")
+        d = _json.loads(sw["definition"])
+        if experiment and experiment != d["experiment"]:
+            raise SatexpError(f"--resume {args.resume}: the sweep is of {d['experiment']!r}, not {experiment!r}")
+        experiment = d["experiment"]
+        s = d["seeds"]
+        seeds = list(range(s[0], s[1])) if len(s) == 2 and s[1] > s[0] + 1 and d.get("seeds_range", True) else s
+        cases, grid, sets, engine = d["cases"], [f"{k}={','.join(v)}" for k, v in d["grid"]], d["sets"], d["engine"]
+    else:
+        if not experiment or not seeds_arg:
+            raise SatexpError("sweep needs EXPERIMENT and --seeds A:B (or --resume SWEEP_ID)")
+        seeds = parse_seed_range(seeds_arg)
+    spec = _load_experiment(experiment)
+    pl = plan(spec, seeds, cases, grid, sets, engine)
+    if args.resume and not pl.sweep_id.startswith(args.resume):
+        raise SatexpError(f"--resume {args.resume}: the spec of {experiment!r} changed since the sweep "
+                          f"(now {pl.sweep_id}); restore it or start a new sweep")
+    tls = None
+    if args.tls_ca or args.tls_cert or args.tls_key:
+        if not (args.tls_ca and args.tls_cert and args.tls_key):
+            raise SatexpError("--tls-ca, --tls-cert and --tls-key go together")
+        tls = (args.tls_ca, args.tls_cert, args.tls_key)
+    if args.workers is not None and args.workers < 1:
+        raise SatexpError(f"--workers {args.workers}: expected >= 1")
+    bar = _SweepProgress(f"sweep {pl.sweep_id}", not args.no_progress)
+    print(f"sweep {pl.sweep_id}: {pl.n_runs} runs ({len(pl.points)} grid points x {len(seeds)} seeds x "
+          f"{len(pl.cases)} cases), executor {args.executor}")
+    try:
+        res = run_sweep(pl, runs_dir, args.executor, args.workers, args.record, args.listen, tls,
+                        argv=["satexp", *args.argv], progress=bar)
+    except KeyboardInterrupt:
+        bar.close()
+        print(f"sweep {pl.sweep_id}: INTERRUPTED; resume with `satexp sweep --resume {pl.sweep_id} "
+              f"--runs-dir {runs_dir}`")
+        return EXIT_INTERRUPTED
+    finally:
+        bar.close()
+    counts = ", ".join(f"{v} {k}" for k, v in sorted(res.statuses.items())) or "nothing to do"
+    rate = res.done / res.wall_s if res.wall_s > 0 else 0.0
+    print(f"sweep {pl.sweep_id}: {res.done} runs done ({counts}), {res.skipped} already finished, "
+          f"{res.wall_s:.2f} s ({rate:.1f} runs/s)")
+    if res.rrd:
+        print(f"  summary recording {res.rrd}")
+    print(f"  report: satexp sweep-report {pl.sweep_id} --runs-dir {runs_dir}")
+    return EXIT_OK if not res.statuses.get("failed") and not res.statuses.get("diverged") else EXIT_FAILED
+
+
+def cmd_sweep_report(args: argparse.Namespace) -> int:
+    """``satexp sweep-report``: mean, std, min, max and 95 % interval of each metric over the seeds."""
+    from rich.table import Table
+
+    from .runs.registry import Registry
+    from .runs.report import aggregate, write_csv
+
+    runs_dir = Path(args.runs_dir)
+    if runs_dir.exists() and not runs_dir.is_dir():
+        raise SatexpError(f"--runs-dir {runs_dir}: not a directory")
+    reg = Registry(runs_dir)
+    why = reg.diagnose()
+    if why:
+        raise reg._damaged(why)
+    if not (runs_dir / "registry.sqlite").exists():
+        raise SatexpError(f"no sweeps in {runs_dir} (no registry.sqlite)")
+    if args.sweep is None:
+        rows = Registry(runs_dir).sweeps()
+        if not rows:
+            print(f"no sweeps in {runs_dir}")
+        for r in rows:
+            print(f"{r['sweep_id']}  {r['experiment']}  {r['n_runs']} runs  {r['status']}  {r['started']}")
+        return EXIT_OK
+    sw, stats = aggregate(runs_dir, args.sweep)
+    csv_path = Path(args.csv) if args.csv else runs_dir / sw["sweep_id"] / "report.csv"
+    write_csv(csv_path, stats)
+    keys = args.metric or ["e1_rms", "e1_max", "sat_frac", "W_norm_final"]
+    t = Table(title=f"sweep {sw['sweep_id']} ({sw['experiment']}, {sw['status']}): over the seeds, ok runs")
+    for col in ("grid", "case", "metric", "n", "mean", "std", "min", "max", "95% CI"):
+        t.add_column(col, justify="right" if col not in ("grid", "case", "metric") else "left")
+    for st in stats:
+        if st.metric in keys:
+            t.add_row(_e(st.grid), _e(st.case), _e(st.metric), f"{st.n}/{st.n_runs}", _fmt(st.mean), _fmt(st.std),
+                      _fmt(st.min), _fmt(st.max), f"[{_fmt(st.ci95_lo)}, {_fmt(st.ci95_hi)}]")
+    _console().print(t)
+    print(f"all metrics: {csv_path}")
+    return EXIT_OK
+
+
 # ------------------------------------------------------------------ parser
 def _runs_dir_arg(p: argparse.ArgumentParser) -> None:
     from .runs.store import runs_dir_default
@@ -561,6 +748,62 @@ def build_parser() -> argparse.ArgumentParser:
     p.add_argument("--format", required=True, choices=("csv", "parquet"), help="output format")
     _runs_dir_arg(p)
     p.set_defaults(func=cmd_export)
+
+    p = sub.add_parser("registry", help="check the registry against the run folders, or rebuild it",
+                       formatter_class=fmt,
+                       epilog="examples:\n  satexp registry check\n  satexp registry rebuild --runs-dir runs\n\n"
+                              "rebuild recreates registry.sqlite from the run and sweep folders; the old file "
+                              "is kept as registry.sqlite.old-<stamp>.")
+    p.add_argument("action", choices=("check", "rebuild"))
+    _runs_dir_arg(p)
+    p.set_defaults(func=cmd_registry)
+
+    p = sub.add_parser("sweep", help="many seeds x a grid of parameters, on a process pool or Dask",
+                       formatter_class=fmt,
+                       description="Every (seed, grid point, case) is one run in the registry, grouped by a "
+                                   "sweep id derived from the sweep's definition: the same command again "
+                                   "resumes it (finished runs are skipped).",
+                       epilog="examples:\n"
+                              "  satexp sweep flexible_sine --seeds 0:1000 --case nn --record none\n"
+                              "  satexp sweep pendulum --seeds 0:4 --grid nn.S=5,10 --grid 'Kv=[5],[10],[20]'\n"
+                              "  satexp sweep pendulum --seeds 0:50 --executor dask --workers 4\n"
+                              "  satexp sweep pendulum --seeds 0:50 --executor dask://10.0.0.5:8786\n"
+                              "  satexp sweep pendulum --seeds 0:50 --executor tls://10.0.0.5:8786 "
+                              "--tls-ca ca.pem --tls-cert me.pem --tls-key me.key\n"
+                              "  satexp sweep --resume sw-pendulum-0123456789ab\n\n"
+                              "exit status: 0 ok, 1 a run diverged or failed, 2 bad arguments, 130 interrupted.")
+    p.add_argument("experiment", nargs="?", help="experiment name (see `satexp list`)")
+    p.add_argument("--seeds", metavar="A:B", help="seeds A..B-1")
+    p.add_argument("--case", action="append", metavar="C", help="only this case (repeatable)")
+    p.add_argument("--grid", action="append", metavar="KEY=V1,V2",
+                   help="a grid axis (repeatable; the grid is their product); values are --set values")
+    p.add_argument("--set", action="append", metavar="KEY=VALUE", help="override for every run")
+    p.add_argument("--engine", default="c", choices=("c", "python"))
+    p.add_argument("--executor", default="local", metavar="local|dask|dask://HOST:PORT",
+                   help="local: a process pool (default); dask: a LocalCluster; dask://HOST:PORT or "
+                        "tls://HOST:PORT: a running scheduler")
+    p.add_argument("--workers", type=int, metavar="N", help="worker processes (default: the cores)")
+    p.add_argument("--record", default="none", choices=("none", "summary", "all"),
+                   help="none: metrics only (default); summary: also a .rrd of the distributions and the e1 "
+                        "envelope; all: a full run folder per run")
+    p.add_argument("--resume", metavar="SWEEP_ID", help="resume this sweep (its definition is stored)")
+    p.add_argument("--listen", default="127.0.0.1", metavar="ADDR",
+                   help="interface of a LocalCluster and its dashboard (default 127.0.0.1)")
+    p.add_argument("--tls-ca", metavar="FILE", help="CA certificate (tls:// clusters)")
+    p.add_argument("--tls-cert", metavar="FILE", help="client certificate")
+    p.add_argument("--tls-key", metavar="FILE", help="client private key")
+    p.add_argument("--no-progress", action="store_true", help="no progress bar")
+    _runs_dir_arg(p)
+    p.set_defaults(func=cmd_sweep)
+
+    p = sub.add_parser("sweep-report", help="statistics of a sweep's metrics over the seeds", formatter_class=fmt,
+                       epilog="examples:\n  satexp sweep-report            # list the sweeps\n"
+                              "  satexp sweep-report sw-pendulum-0123 --metric e1_rms --csv out.csv")
+    p.add_argument("sweep", nargs="?", help="sweep id or unique prefix (omit to list the sweeps)")
+    p.add_argument("--metric", action="append", metavar="M", help="show this metric (repeatable; CSV has all)")
+    p.add_argument("--csv", metavar="FILE", help="CSV path (default RUNS_DIR/<sweep-id>/report.csv)")
+    _runs_dir_arg(p)
+    p.set_defaults(func=cmd_sweep_report)
     return top
 
 
@@ -577,7 +820,13 @@ def main(argv: Sequence[str] | None = None) -> int:
     int
         Exit status.
     """
+    import sqlite3
+
+    from .runs.durable import os_error, terminate_as_interrupt
+
     argv = list(sys.argv[1:] if argv is None else argv)
+    terminate_as_interrupt()  # SIGTERM (timeout, job schedulers) takes Ctrl-C's path
+    args: Any = None
     try:
         args = build_parser().parse_args(argv)
         if not getattr(args, "command", None):
@@ -593,6 +842,13 @@ def main(argv: Sequence[str] | None = None) -> int:
         return EXIT_INTERRUPTED
     except BrokenPipeError:  # pragma: no cover - `satexp runs | head`
         return EXIT_OK
+    except (OSError, sqlite3.Error) as e:  # anything not caught closer to its path
+        path = getattr(e, "filename", None) or getattr(args, "runs_dir", None) or "?"
+        print(f"satexp: error: {os_error(path, e)}", file=sys.stderr)
+        return EXIT_FAILED
+    except (UnicodeDecodeError, ValueError, MemoryError, OverflowError) as e:
+        print(f"satexp: error: {type(e).__name__}: {' '.join(str(e).split())}", file=sys.stderr)
+        return EXIT_FAILED
     except SystemExit as e:  # --help, --version
         return e.code if isinstance(e.code, int) else EXIT_OK
 

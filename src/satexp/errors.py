@@ -42,3 +42,17 @@ class SpecError(SatexpError):
 
 class RunNotFound(SatexpError):
     """A run id (or prefix) that matches no run in the runs directory."""
+
+
+class StorageError(SatexpError):
+    """An OS, I/O, JSON or SQLite error: one line naming the path and the cause (exit status 1)."""
+
+    exit_code = 1
+
+
+class RegistryDamaged(StorageError):
+    """The registry is truncated, not a database, or missing beside run folders.
+
+    The message says what to run (``satexp registry rebuild``); nothing is
+    recreated behind the user's back.
+    """

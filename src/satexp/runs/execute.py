@@ -6,15 +6,17 @@ of the registry.
 
 from __future__ import annotations
 
+import sys
 import time
 from collections.abc import Callable
 from dataclasses import dataclass
 from pathlib import Path
 from typing import Any
 
-from ..errors import SatexpError
+from ..errors import SatexpError, StorageError
 from . import envinfo
 from .compute import RunOutput, compute
+from .durable import deferred_interrupts
 from .registry import Registry
 from .request import RunRequest
 from .store import _finish_env, allocate, metrics_doc, store
@@ -55,6 +57,7 @@ def run(req: RunRequest, runs_dir: Path, record: bool = True, argv: list[str] | 
     """
     t0 = time.perf_counter()
     reg = Registry(runs_dir)
+    reg.ensure()  # a damaged registry is reported before any run folder is created
     started = envinfo.now_iso()
     run_id, run_dir = allocate(runs_dir, req.experiment, req.seed)
     reg.start(run_id, req.experiment, req.seed, req.engine, run_dir, started, list(req.cases),
@@ -62,10 +65,11 @@ def run(req: RunRequest, runs_dir: Path, record: bool = True, argv: list[str] | 
     status, message, doc = "failed", "", {}
     try:
         try:
-            out = compute(req, on_case)
+            out = compute(req, on_case)  # Ctrl-C / SIGTERM here: status "interrupted", partial cases
         except SatexpError as e:
             message = str(e)
-            store(run_dir, run_id, req, RunOutput({}, "failed", message), started, record=False, argv=argv)
+            with deferred_interrupts():
+                store(run_dir, run_id, req, RunOutput({}, "failed", message), started, record=False, argv=argv)
             raise
         except KeyboardInterrupt:
             status, message = "interrupted", "interrupted"
@@ -76,10 +80,11 @@ def run(req: RunRequest, runs_dir: Path, record: bool = True, argv: list[str] | 
         status, message = out.status, out.message
         doc = metrics_doc(run_id, req, out)
         try:
-            store(run_dir, run_id, req, out, started, record=record, argv=argv)
+            with deferred_interrupts():  # the files are completed, then the interrupt is delivered
+                store(run_dir, run_id, req, out, started, record=record, argv=argv)
         except KeyboardInterrupt:
             status = "interrupted"
-            message = (message + "; " if message else "") + "interrupted while writing the run"
+            message = (message + "; " if message else "") + "interrupted while writing the run (files completed)"
             raise
         except Exception as e:
             status = "failed"
@@ -88,6 +93,22 @@ def run(req: RunRequest, runs_dir: Path, record: bool = True, argv: list[str] | 
     finally:
         finished = envinfo.now_iso()
         wall = time.perf_counter() - t0
-        _finish_env(run_dir, finished, status)
-        reg.finish(run_id, status, message, finished, wall, doc)
+        with deferred_interrupts():
+            try:
+                _finish_env(run_dir, finished, status)
+            except StorageError:
+                pass  # the row below still records the outcome
+            try:
+                reg.finish(run_id, status, message, finished, wall, doc)
+            except StorageError as e:
+                if sys.exc_info()[0] is None:
+                    raise
+                _note(f"(the registry row could not be updated: {e})")
     return RunSummary(run_id, run_dir, status, message, doc, wall)
+
+
+def _note(text: str) -> None:
+    """Append a note to the error being raised (one line, printed by the CLI)."""
+    exc = sys.exc_info()[1]
+    if isinstance(exc, SatexpError) and exc.args:
+        exc.args = (f"{exc.args[0]} {text}",)

@@ -24,9 +24,13 @@ from dataclasses import dataclass
 from pathlib import Path
 from typing import Any
 
-from ..errors import SatexpError
+from ..errors import RegistryDamaged, SatexpError, StorageError
+from .durable import HOST, os_error, pid_alive
 
 FILENAME = "registry.sqlite"
+SQLITE_MAGIC = b"SQLite format 3\x00"
+INT64_MAX = 2**63 - 1
+NEW_COLUMNS = (("host", "TEXT"), ("pid", "INTEGER"), ("sweep_id", "TEXT"))
 BUSY_TIMEOUT_MS = 60_000
 
 SCHEMA = """
@@ -47,9 +51,26 @@ CREATE TABLE IF NOT EXISTS runs (
     git_dirty   INTEGER,
     sets        TEXT NOT NULL DEFAULT '[]',
     spec_json   TEXT,
-    metrics_json TEXT
+    metrics_json TEXT,
+    host        TEXT,
+    pid         INTEGER,
+    sweep_id    TEXT
 );
 CREATE INDEX IF NOT EXISTS runs_experiment ON runs (experiment, started);
+CREATE INDEX IF NOT EXISTS runs_sweep ON runs (sweep_id);
+CREATE TABLE IF NOT EXISTS sweeps (
+    sweep_id    TEXT PRIMARY KEY,
+    experiment  TEXT NOT NULL,
+    def_hash    TEXT NOT NULL,
+    definition  TEXT NOT NULL,
+    n_runs      INTEGER NOT NULL,
+    status      TEXT NOT NULL,
+    message     TEXT NOT NULL DEFAULT '',
+    started     TEXT,
+    finished    TEXT,
+    host        TEXT,
+    pid         INTEGER
+);
 CREATE TABLE IF NOT EXISTS vals (
     run_id    TEXT NOT NULL,
     case_name TEXT NOT NULL,
@@ -147,6 +168,33 @@ def _txt(v: Any) -> str | None:
     return None if _num(v) is not None else json.dumps(v)
 
 
+def seed_num(seed: int | str) -> int | None:
+    """The integer column of a seed (``None`` for ``appendix`` or beyond SQLite's 64-bit range)."""
+    if isinstance(seed, int) and not isinstance(seed, bool) and 0 <= seed <= INT64_MAX:
+        return seed
+    return None
+
+
+def live_status(row: dict[str, Any]) -> tuple[str, str]:
+    """The status to show for a row: ``running`` rows whose process is gone are ``crashed``.
+
+    Returns
+    -------
+    (str, str)
+        Status and a note (``"on host X"`` for a run started on another host,
+        whose PID cannot be checked from here).
+    """
+    st = row.get("status") or ""
+    if st != "running":
+        return st, ""
+    host, pid = row.get("host"), row.get("pid")
+    if host and host != HOST:
+        return "running", f"on host {host}"
+    if pid is None or not pid_alive(int(pid)):
+        return "crashed", "its process is gone" if pid is not None else "no PID recorded"
+    return "running", f"PID {pid}"
+
+
 class Registry:
     """The registry of one runs directory.
 
@@ -160,31 +208,152 @@ class Registry:
         self.runs_dir = Path(runs_dir)
         self.path = self.runs_dir / FILENAME
 
+    def _rebuild_hint(self) -> str:
+        return f"run `satexp registry rebuild --runs-dir {self.runs_dir}`"
+
+    def has_run_folders(self) -> bool:
+        """Whether the runs directory holds run or sweep folders."""
+        from .store import SPEC_FILE
+
+        try:
+            return any((d / SPEC_FILE).is_file() or (d / "sweep.json").is_file()
+                       for d in self.runs_dir.iterdir() if d.is_dir())
+        except OSError:
+            return False
+
+    def diagnose(self) -> str | None:
+        """Why the registry file is unusable, or ``None`` when it looks sound.
+
+        Checks the file, not the tables: absent beside run folders, empty
+        (truncated), or not an SQLite database.
+        """
+        try:
+            st = self.path.stat()
+        except FileNotFoundError:
+            return "missing, but the runs directory holds run folders" if self.has_run_folders() else None
+        except OSError as e:
+            return str(os_error(self.path, e))
+        if st.st_size == 0:
+            return "empty (0 bytes: truncated)"
+        try:
+            with open(self.path, "rb") as f:
+                head = f.read(len(SQLITE_MAGIC))
+        except OSError as e:
+            raise os_error(self.path, e, "reading") from None
+        if head != SQLITE_MAGIC:
+            return "not an SQLite database (garbage or truncated header)"
+        return None
+
+    def _damaged(self, why: str) -> RegistryDamaged:
+        return RegistryDamaged(f"registry {self.path} is damaged: {why}; nothing was changed; {self._rebuild_hint()}")
+
+    def ensure(self) -> None:
+        """Make sure a sound registry exists, creating it only in a fresh runs directory.
+
+        The file is created atomically (built under a temporary name, then
+        linked into place), so a concurrent reader never sees a 0-byte
+        registry.
+
+        Raises
+        ------
+        RegistryDamaged
+            Truncated, garbage, or absent beside run folders.
+        StorageError
+            The runs directory cannot be created or written.
+        """
+        why = self.diagnose()
+        if why:
+            raise self._damaged(why)
+        if self.path.exists():
+            return
+        try:
+            self.runs_dir.mkdir(parents=True, exist_ok=True)
+        except FileExistsError:
+            raise StorageError(f"--runs-dir {self.runs_dir}: exists and is not a directory") from None
+        except OSError as e:
+            raise os_error(self.runs_dir, e, "creating") from None
+        self._create(self.path)
+
+    @classmethod
+    def _create(cls, path: Path) -> None:
+        import os
+
+        tmp = path.with_name(f".{path.name}.{os.getpid()}.new")
+        try:
+            con = sqlite3.connect(tmp, isolation_level=None)
+            try:
+                con.execute("PRAGMA journal_mode = WAL").fetchone()
+                con.executescript(SCHEMA)
+            finally:
+                con.close()
+            try:
+                os.link(tmp, path)
+            except FileExistsError:
+                pass  # another process created it first
+        except (OSError, sqlite3.Error) as e:
+            raise os_error(path, e, "creating") from None
+        finally:
+            for suffix in ("", "-wal", "-shm"):
+                try:
+                    os.unlink(f"{tmp}{suffix}")
+                except OSError:
+                    pass
+
     @contextmanager
     def connect(self, write: bool = False) -> Iterator[sqlite3.Connection]:
         """A connection (autocommit off); with ``write`` a ``BEGIN IMMEDIATE`` transaction.
+
+        A read connection on a read-only runs directory opens the database
+        immutable.  Every SQLite or OS error becomes one line naming the
+        registry (:class:`~satexp.errors.StorageError`), a damaged file a
+        :class:`~satexp.errors.RegistryDamaged` saying what to run.
 
         Yields
         ------
         sqlite3.Connection
         """
-        self.runs_dir.mkdir(parents=True, exist_ok=True)
-        con = sqlite3.connect(self.path, timeout=BUSY_TIMEOUT_MS / 1000, isolation_level=None)
+        import os
+
+        if write:
+            self.ensure()
+        else:
+            why = self.diagnose()
+            if why:
+                raise self._damaged(why)
+            if not self.path.exists():
+                raise StorageError(f"registry {self.path}: no such file")
+        ro = not write and not os.access(self.runs_dir, os.W_OK)
+        try:
+            if ro:
+                con = sqlite3.connect(f"file:{self.path}?mode=ro&immutable=1", uri=True, isolation_level=None)
+            else:
+                con = sqlite3.connect(self.path, timeout=BUSY_TIMEOUT_MS / 1000, isolation_level=None)
+        except sqlite3.Error as e:
+            raise os_error(self.path, e, "opening") from None
         try:
             con.row_factory = sqlite3.Row
-            con.execute(f"PRAGMA busy_timeout = {BUSY_TIMEOUT_MS}")
-            self._init(con)
+            if not ro:
+                con.execute(f"PRAGMA busy_timeout = {BUSY_TIMEOUT_MS}")
+                self._init(con)
             if write:
                 self._retry(lambda: con.execute("BEGIN IMMEDIATE"))
                 try:
                     yield con
                 except BaseException:
-                    con.execute("ROLLBACK")
+                    try:
+                        con.execute("ROLLBACK")
+                    except sqlite3.Error:
+                        pass
                     raise
                 else:
                     self._retry(lambda: con.execute("COMMIT"))
             else:
                 yield con
+        except sqlite3.DatabaseError as e:
+            low = str(e).lower()
+            if "not a database" in low or "malformed" in low:
+                raise self._damaged(str(e)) from None
+            raise os_error(self.path, e, "writing" if write else "reading") from None
         finally:
             con.close()
 
@@ -204,23 +373,36 @@ class Registry:
         if str(mode).lower() != "wal":
             self._retry(lambda: con.execute("PRAGMA journal_mode = WAL").fetchone())
         con.execute("PRAGMA synchronous = NORMAL")
-        have = con.execute("SELECT count(*) FROM sqlite_master WHERE type = 'table' AND name IN ('runs', 'vals')").fetchone()[0]
-        if have < 2:
+        have = {r[0] for r in con.execute("SELECT name FROM sqlite_master WHERE type = 'table'")}
+        if not {"runs", "vals", "sweeps"} <= have:
             self._retry(lambda: con.executescript(SCHEMA))
+        cols = {r[1] for r in con.execute("PRAGMA table_info(runs)")}
+        for name, typ in NEW_COLUMNS:  # registries of earlier versions
+            if name not in cols:
+                try:
+                    self._retry(lambda: con.execute(f"ALTER TABLE runs ADD COLUMN {name} {typ}"))
+                except sqlite3.OperationalError as e:
+                    if "duplicate column" not in str(e):
+                        raise
+        if "sweep_id" not in cols:
+            self._retry(lambda: con.execute("CREATE INDEX IF NOT EXISTS runs_sweep ON runs (sweep_id)"))
 
     # ------------------------------------------------------------- writing
     def start(self, run_id: str, experiment: str, seed: int | str, engine: str, path: Path,
               started: str, cases: list[str], sets: list[str], spec: dict[str, Any],
-              git: dict[str, Any]) -> None:
-        """Insert the row of a run that is starting (status ``running``)."""
+              git: dict[str, Any], host: str | None = None, pid: int | None = None) -> None:
+        """Insert the row of a run that is starting (status ``running``, this host and PID by default)."""
+        import os
+
         with self.connect(write=True) as con:
             con.execute(
                 "INSERT INTO runs (run_id, experiment, seed, seed_num, engine, status, cases, path, started, "
-                "git_commit, git_dirty, sets, spec_json) VALUES (?, ?, ?, ?, ?, 'running', ?, ?, ?, ?, ?, ?, ?)",
-                (run_id, experiment, str(seed), seed if isinstance(seed, int) else None, engine,
+                "git_commit, git_dirty, sets, spec_json, host, pid) "
+                "VALUES (?, ?, ?, ?, ?, 'running', ?, ?, ?, ?, ?, ?, ?, ?, ?)",
+                (run_id, experiment, str(seed), seed_num(seed), engine,
                  ",".join(cases), str(path), started, git.get("commit"),
                  None if git.get("dirty") is None else int(bool(git.get("dirty"))),
-                 json.dumps(sets), json.dumps(spec)),
+                 json.dumps(sets), json.dumps(spec), host or HOST, os.getpid() if pid is None else pid),
             )
             for case, pdict in spec.get("cases", {}).items():
                 rows = [(run_id, case, k, "param", _num(v), _txt(v))
@@ -243,6 +425,71 @@ class Registry:
                 rows = [(run_id, case, k, "metric", v if v is None else float(v), None)
                         for k, v in c.get("metrics", {}).items()]
                 con.executemany("INSERT OR REPLACE INTO vals VALUES (?, ?, ?, ?, ?, ?)", rows)
+
+    def insert_rows(self, rows: list[dict[str, Any]]) -> None:
+        """Insert (or replace) finished runs in one transaction -- the sweep's batched writes.
+
+        Parameters
+        ----------
+        rows : list of dict
+            Each with the ``runs`` columns (``seed_num`` derived), ``spec`` (the
+            run's spec document) and ``metrics`` (its metrics document).
+            A row with an existing ``run_id`` replaces it: one row per run.
+        """
+        if not rows:
+            return
+        with self.connect(write=True) as con:
+            _insert(con, rows)
+
+    def upsert_sweep(self, sweep_id: str, experiment: str, def_hash: str, definition: dict[str, Any],
+                     n_runs: int, status: str, started: str, message: str = "", finished: str | None = None,
+                     host: str | None = None, pid: int | None = None) -> None:
+        """Create or update the row of a sweep (``host``/``pid`` default to this process)."""
+        import os
+
+        with self.connect(write=True) as con:
+            con.execute("INSERT OR REPLACE INTO sweeps VALUES (?, ?, ?, ?, ?, ?, ?, ?, ?, ?, ?)",
+                        (sweep_id, experiment, def_hash, json.dumps(definition), n_runs, status, message,
+                         started, finished, host or HOST, os.getpid() if pid is None else pid))
+
+    def sweep(self, sweep_id: str) -> dict[str, Any] | None:
+        """The row of a sweep (unique prefix allowed), with its live status, or ``None``."""
+        with self.connect() as con:
+            rows = [dict(r) for r in con.execute("SELECT * FROM sweeps WHERE sweep_id = ? OR sweep_id LIKE ?",
+                                                 (sweep_id, sweep_id.replace("%", "") + "%"))]
+        exact = [r for r in rows if r["sweep_id"] == sweep_id]
+        rows = exact or rows
+        if len(rows) != 1:
+            if len(rows) > 1:
+                raise SatexpError(f"sweep {sweep_id!r} is ambiguous: {', '.join(r['sweep_id'] for r in rows[:5])}")
+            return None
+        r = rows[0]
+        r["status"], r["note"] = live_status(r)
+        return r
+
+    def sweeps(self) -> list[dict[str, Any]]:
+        """Every sweep, oldest first, with live status."""
+        with self.connect() as con:
+            rows = [dict(r) for r in con.execute("SELECT * FROM sweeps ORDER BY started")]
+        for r in rows:
+            r["status"], r["note"] = live_status(r)
+        return rows
+
+    def sweep_runs(self, sweep_id: str) -> list[dict[str, Any]]:
+        """The run rows of a sweep (``metrics`` parsed), in run-id order."""
+        with self.connect() as con:
+            rows = [dict(r) for r in con.execute("SELECT * FROM runs WHERE sweep_id = ? ORDER BY run_id",
+                                                 (sweep_id,))]
+        for r in rows:
+            m = json.loads(r["metrics_json"]) if r.get("metrics_json") else {}
+            r["metrics"] = {c: v.get("metrics", {}) for c, v in m.get("cases", {}).items()}
+        return rows
+
+    def finished_ids(self, sweep_id: str) -> set[str]:
+        """Run ids of a sweep that need no redo (status ``ok``, ``diverged`` or ``failed``)."""
+        with self.connect() as con:
+            return {r[0] for r in con.execute("SELECT run_id FROM runs WHERE sweep_id = ? AND status IN "
+                                              "('ok', 'diverged', 'failed')", (sweep_id,))}
 
     # ------------------------------------------------------------- reading
     def known_keys(self) -> set[str]:
@@ -305,6 +552,7 @@ class Registry:
         for r in rows:
             m = json.loads(r["metrics_json"]) if r.get("metrics_json") else {}
             r["metrics"] = {c: v.get("metrics", {}) for c, v in m.get("cases", {}).items()}
+            r["status"], r["note"] = live_status(r)
         return rows
 
     def get(self, run_id: str) -> dict[str, Any] | None:
@@ -317,3 +565,28 @@ class Registry:
         """Number of runs."""
         with self.connect() as con:
             return int(con.execute("SELECT count(*) FROM runs").fetchone()[0])
+
+
+def _insert(con: sqlite3.Connection, rows: list[dict[str, Any]]) -> None:
+    run_rows, val_rows = [], []
+    ids = [(r["run_id"],) for r in rows]
+    con.executemany("DELETE FROM vals WHERE run_id = ?", ids)
+    for r in rows:
+        spec, mets = r.get("spec") or {}, r.get("metrics") or {}
+        dirty = r.get("git_dirty")
+        run_rows.append((r["run_id"], r["experiment"], str(r["seed"]), seed_num(r["seed"]), r["engine"],
+                         r["status"], r.get("message", ""), r.get("cases", ""), str(r.get("path", "")),
+                         r.get("started"), r.get("finished"), r.get("wall_s"), r.get("git_commit"),
+                         None if dirty is None else int(bool(dirty)), json.dumps(r.get("sets", [])),
+                         json.dumps(spec), json.dumps(mets), r.get("host"), r.get("pid"), r.get("sweep_id")))
+        for case, pd in spec.get("cases", {}).items():
+            val_rows += [(r["run_id"], case, k, "param", _num(v), _txt(v))
+                         for k, v in flatten_params(pd.get("params", {})).items()]
+        for case, c in mets.get("cases", {}).items():
+            val_rows += [(r["run_id"], case, k, "metric", v if v is None else float(v), None)
+                         for k, v in c.get("metrics", {}).items()]
+    con.executemany("INSERT OR REPLACE INTO runs (run_id, experiment, seed, seed_num, engine, status, message, "
+                    "cases, path, started, finished, wall_s, git_commit, git_dirty, sets, spec_json, metrics_json, "
+                    "host, pid, sweep_id) VALUES (?, ?, ?, ?, ?, ?, ?, ?, ?, ?, ?, ?, ?, ?, ?, ?, ?, ?, ?, ?)",
+                    run_rows)
+    con.executemany("INSERT OR REPLACE INTO vals VALUES (?, ?, ?, ?, ?, ?)", val_rows)

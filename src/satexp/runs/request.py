@@ -14,7 +14,7 @@ from dataclasses import asdict, dataclass, field
 from typing import Any
 
 from ..core.params import Params, from_dict
-from ..errors import SatexpError
+from ..errors import SatexpError, SpecError
 from ..experiments.figures import Figure
 from ..experiments.spec import ExperimentSpec, Override
 
@@ -62,29 +62,73 @@ class RunRequest:
         }
 
     @classmethod
-    def from_spec_dict(cls, d: dict[str, Any]) -> RunRequest:
-        """Inverse of :meth:`spec_dict`.
+    def from_spec_dict(cls, d: dict[str, Any], where: str | None = None) -> RunRequest:
+        """Inverse of :meth:`spec_dict`, re-validated like a spec.
+
+        Each stored case's params go through the same schema as a TOML spec
+        (:func:`satexp.experiments.spec.coerce` against :class:`Params`, then
+        :func:`~satexp.core.params.from_dict`, then
+        :func:`~satexp.experiments.spec.check_params`), so an edited
+        ``spec.json`` is an error naming the file and the key.
+
+        Parameters
+        ----------
+        d : dict
+            A ``spec.json`` document.
+        where : str, optional
+            The file, for messages (default ``spec.json of run <id>``).
+
+        Returns
+        -------
+        RunRequest
 
         Raises
         ------
-        SatexpError
-            The document does not fit this version's :class:`Params`.
+        SpecError
+            One line naming the file and key.
         """
-        try:
-            return cls._from_spec_dict(d)
-        except (KeyError, TypeError, ValueError) as e:
-            raise SatexpError(f"spec.json of run {d.get('run_id', '?')} does not fit this satexp version "
-                              f"({type(e).__name__}: {e})") from None
+        from .. import engines as _engines
+        from ..experiments.spec import check_params, coerce
 
-    @classmethod
-    def _from_spec_dict(cls, d: dict[str, Any]) -> RunRequest:
-        return cls(
-            experiment=d["experiment"], seed=d["seed"], engine=d["engine"],
-            cases={c: from_dict(v["params"]) for c, v in d["cases"].items()},
-            descriptions={c: v.get("description", "") for c, v in d["cases"].items()},
-            figures=[Figure(**f) for f in d.get("figures", [])],
-            meta=dict(d.get("meta", {})), sets=list(d.get("sets", [])),
-        )
+        where = where or f"spec.json of run {d.get('run_id', '?') if isinstance(d, dict) else '?'}"
+        if not isinstance(d, dict):
+            raise SpecError(where, "", f"expected a JSON object, got {type(d).__name__}")
+        for k, tp in (("experiment", str), ("engine", str)):
+            if not isinstance(d.get(k), tp):
+                raise SpecError(where, k, f"expected a string, got {d.get(k)!r}")
+        if d["engine"] not in _engines.ENGINES:
+            raise SpecError(where, "engine", f"expected one of {', '.join(_engines.ENGINES)}, got {d['engine']!r}")
+        seed = d.get("seed")
+        if not (seed == "appendix" or (isinstance(seed, int) and not isinstance(seed, bool) and seed >= 0)):
+            raise SpecError(where, "seed", f"expected a non-negative integer or 'appendix', got {seed!r}")
+        rcases = d.get("cases")
+        if not isinstance(rcases, dict) or not rcases:
+            raise SpecError(where, "cases", "expected a non-empty object of cases")
+        cases: dict[str, Params] = {}
+        descs: dict[str, str] = {}
+        for c, v in rcases.items():
+            key = f"cases.{c}.params"
+            if not isinstance(v, dict) or not isinstance(v.get("params"), dict):
+                raise SpecError(where, key, "expected an object")
+            try:
+                p = from_dict(coerce(v["params"], Params, where, key))
+            except (TypeError, ValueError) as e:
+                raise SpecError(where, key, f"{type(e).__name__}: {e}") from None
+            for paths, msg in check_params(p):
+                raise SpecError(where, f"{key}.{paths[0]}", msg)
+            cases[c] = p
+            descs[c] = str(v.get("description", ""))
+        try:
+            figures = [Figure(**f) for f in d.get("figures", [])]
+        except TypeError as e:
+            raise SpecError(where, "figures", str(e)) from None
+        meta, sets = d.get("meta", {}), d.get("sets", [])
+        if not isinstance(meta, dict):
+            raise SpecError(where, "meta", "expected an object")
+        if not isinstance(sets, list) or not all(isinstance(x, str) for x in sets):
+            raise SpecError(where, "sets", "expected a list of strings")
+        return cls(experiment=d["experiment"], seed=seed, engine=d["engine"], cases=cases,
+                   descriptions=descs, figures=figures, meta=dict(meta), sets=list(sets))
 
 
 def parse_seed(text: str) -> int | str:

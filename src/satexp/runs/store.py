@@ -9,9 +9,9 @@ read a stored run back.
 
 from __future__ import annotations
 
-import json
 import os
 import time
+import zipfile
 from pathlib import Path
 from typing import Any, cast
 
@@ -23,6 +23,7 @@ from ..errors import RunNotFound, SatexpError
 from ..experiments.metrics import jsonable
 from . import envinfo
 from .compute import RunOutput
+from .durable import StorageError, os_error, read_json_file, write_json, write_npz
 from .request import RunRequest
 
 ENV_RUNS_DIR = "SATEXP_RUNS_DIR"
@@ -40,8 +41,19 @@ def new_run_id(experiment: str, seed: int | str) -> str:
 
 
 def allocate(runs_dir: Path, experiment: str, seed: int | str) -> tuple[str, Path]:
-    """Create a fresh run directory; returns (run_id, path)."""
-    runs_dir.mkdir(parents=True, exist_ok=True)
+    """Create a fresh run directory; returns (run_id, path).
+
+    Raises
+    ------
+    StorageError
+        The runs directory cannot be created or written (one line).
+    """
+    try:
+        runs_dir.mkdir(parents=True, exist_ok=True)
+    except FileExistsError:
+        raise StorageError(f"--runs-dir {runs_dir}: exists and is not a directory") from None
+    except OSError as e:
+        raise os_error(runs_dir, e, "creating") from None
     while True:
         rid = new_run_id(experiment, seed)
         d = runs_dir / rid
@@ -49,7 +61,19 @@ def allocate(runs_dir: Path, experiment: str, seed: int | str) -> tuple[str, Pat
             d.mkdir()
         except FileExistsError:  # pragma: no cover - 1 in 16M within one second
             continue
+        except OSError as e:
+            raise os_error(d, e, "creating") from None
         return rid, d
+
+
+def allocate_named(runs_dir: Path, name: str) -> Path:
+    """The run directory of a run with a fixed id (a sweep's run; reused when it is redone)."""
+    d = runs_dir / name
+    try:
+        d.mkdir(parents=True, exist_ok=True)
+    except OSError as e:
+        raise os_error(d, e, "creating") from None
+    return d
 
 
 def metrics_doc(run_id: str, req: RunRequest, out: RunOutput) -> dict[str, Any]:
@@ -65,9 +89,7 @@ def metrics_doc(run_id: str, req: RunRequest, out: RunOutput) -> dict[str, Any]:
 
 
 def _write_json(path: Path, doc: Any) -> None:
-    tmp = path.with_suffix(path.suffix + ".tmp")
-    tmp.write_text(json.dumps(doc, indent=2, allow_nan=False) + "\n", encoding="utf-8")
-    tmp.replace(path)
+    write_json(path, doc)
 
 
 def summary_markdown(run_id: str, req: RunRequest, out: RunOutput) -> str:
@@ -94,7 +116,8 @@ def summary_markdown(run_id: str, req: RunRequest, out: RunOutput) -> str:
 
 
 def store(run_dir: Path, run_id: str, req: RunRequest, out: RunOutput, started: str,
-          record: bool = True, argv: list[str] | None = None) -> dict[str, Any]:
+          record: bool = True, argv: list[str] | None = None,
+          extra_spec: dict[str, Any] | None = None) -> dict[str, Any]:
     """Write the run directory.
 
     Parameters
@@ -108,14 +131,23 @@ def store(run_dir: Path, run_id: str, req: RunRequest, out: RunOutput, started: 
     record : bool
         Also write ``<run-id>.rrd`` through :func:`satexp.recording.record_run`.
     argv : list of str, optional
+    extra_spec : dict, optional
+        Extra keys of ``spec.json`` (a sweep run's ``sweep_id``, ``grid_point``).
 
     Returns
     -------
     dict
         The metrics document.
+
+    Notes
+    -----
+    Every file is written durably (temporary name, fsync, rename), in the
+    order spec, weights, signals, metrics, env; the registry row is
+    committed after them by the caller.
     """
     spec = req.spec_dict()
     spec["run_id"] = run_id
+    spec.update(extra_spec or {})
     _write_json(run_dir / SPEC_FILE, spec)
     warrs: dict[str, np.ndarray] = {"seed": np.array(str(req.seed))}
     sarrs: dict[str, np.ndarray] = {}
@@ -127,8 +159,8 @@ def store(run_dir: Path, run_id: str, req: RunRequest, out: RunOutput, started: 
         sarrs[f"{c}/t"] = o.result.t
         for k, a in o.result.signals.items():
             sarrs[f"{c}/{k}"] = a
-    np.savez(run_dir / WEIGHTS_FILE, **cast(dict[str, Any], warrs))
-    np.savez(run_dir / SIGNALS_FILE, **cast(dict[str, Any], sarrs))
+    write_npz(run_dir / WEIGHTS_FILE, cast(dict[str, Any], warrs))
+    write_npz(run_dir / SIGNALS_FILE, cast(dict[str, Any], sarrs))
     doc = metrics_doc(run_id, req, out)
     _write_json(run_dir / METRICS_FILE, doc)
     _write_json(run_dir / ENV_FILE, envinfo.collect(started, None, out.status, argv))
@@ -159,8 +191,8 @@ def record_to(path: Path, run_id: str, req: RunRequest, out: RunOutput) -> None:
 def _finish_env(run_dir: Path, finished: str, status: str) -> None:
     p = run_dir / ENV_FILE
     try:
-        env = json.loads(p.read_text(encoding="utf-8"))
-    except (OSError, ValueError):
+        env = read_json_file(p, missing_ok=False)
+    except StorageError:
         return
     env["finished"], env["status"] = finished, status
     _write_json(p, env)
@@ -198,26 +230,77 @@ def find_run(runs_dir: Path, ref: str) -> Path:
 
 
 def read_json(path: Path) -> dict[str, Any]:
-    """Load a JSON file of a run (``{}`` if absent)."""
-    try:
-        return json.loads(path.read_text(encoding="utf-8"))
-    except FileNotFoundError:
-        return {}
+    """Load a JSON file of a run (``{}`` if absent).
+
+    Raises
+    ------
+    StorageError
+        Unreadable or corrupt: one line naming the file and the cause.
+    """
+    return read_json_file(path)
 
 
 def load_signals(run_dir: Path) -> dict[str, dict[str, np.ndarray]]:
     """``signals.npz`` as ``{case: {"t": ..., signal: ...}}`` (numpy only)."""
     out: dict[str, dict[str, np.ndarray]] = {}
-    with np.load(run_dir / SIGNALS_FILE, allow_pickle=False) as z:
-        for k in z.files:
-            c, _, s = k.partition("/")
-            out.setdefault(c, {})[s] = z[k]
+    path = run_dir / SIGNALS_FILE
+    try:
+        with np.load(path, allow_pickle=False) as z:
+            for k in z.files:
+                c, _, s = k.partition("/")
+                out.setdefault(c, {})[s] = z[k]
+    except FileNotFoundError:
+        raise StorageError(f"reading {path}: no such file (the run is incomplete; "
+                           "see `satexp registry check`)") from None
+    except OSError as e:
+        raise os_error(path, e, "reading") from None
+    except (ValueError, EOFError, zipfile.BadZipFile) as e:
+        raise StorageError(f"reading {path}: corrupt archive ({e})") from None
     return out
+
+
+RUN_FILES = (SPEC_FILE, WEIGHTS_FILE, SIGNALS_FILE, METRICS_FILE, ENV_FILE)
+
+
+def verify_run(run_dir: Path) -> list[str]:
+    """Check a stored run is complete and readable.
+
+    Every file is present and parses; ``signals.npz`` holds every case that
+    ``metrics.json`` lists, and every case of ``spec.json`` is either there or
+    listed in ``missing_cases`` (an interrupted run); an ``ok`` run misses none.
+
+    Returns
+    -------
+    list of str
+        One line per problem; empty when the run is complete.
+    """
+    probs = [f"{f}: missing" for f in RUN_FILES if not (run_dir / f).is_file()]
+    if probs:
+        return probs
+    try:
+        spec = read_json(run_dir / SPEC_FILE)
+        mets = read_json(run_dir / METRICS_FILE)
+        read_json(run_dir / ENV_FILE)
+        sig = load_signals(run_dir)
+        RunRequest.from_spec_dict(spec, where=str(run_dir / SPEC_FILE))
+    except SatexpError as e:
+        return [str(e)]
+    listed = set(mets.get("cases", {}))
+    missing = set(mets.get("missing_cases", []))
+    for c in spec.get("cases", {}):
+        if c not in sig and c not in missing:
+            probs.append(f"{SIGNALS_FILE}: case {c!r} of {SPEC_FILE} is absent")
+        if c in missing and mets.get("status") == "ok":
+            probs.append(f"{METRICS_FILE}: status ok but case {c!r} missing")
+    for c in listed:
+        if c not in sig:
+            probs.append(f"{SIGNALS_FILE}: case {c!r} of {METRICS_FILE} is absent")
+    return probs
 
 
 def load_results(run_dir: Path) -> tuple[RunRequest, dict[str, tuple[Params, SimResult]]]:
     """A stored run as (request, {case: (Params, SimResult)}) -- e.g. to record it later."""
-    req = RunRequest.from_spec_dict(read_json(run_dir / SPEC_FILE))
+    req = RunRequest.from_spec_dict(read_json(run_dir / SPEC_FILE), where=str(run_dir / SPEC_FILE))
     mets = read_json(run_dir / METRICS_FILE).get("cases", {})
     sig = load_signals(run_dir)
     cases = {}

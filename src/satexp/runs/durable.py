@@ -1,0 +1,217 @@
+"""Durable files, one-line OS errors, and signals that stop a run cleanly.
+
+* :func:`atomic_write` / :func:`write_json` / :func:`write_npz` -- a file is
+  written to a temporary name in its directory, fsynced, renamed over its
+  final name, and the directory is fsynced: after a crash a file is either
+  absent or complete, never a prefix.
+* :func:`os_error` -- an :class:`OSError` (or :class:`sqlite3.Error`) as one
+  line naming the path and the cause (``ENOSPC`` named as such).
+* :func:`terminate_as_interrupt` -- SIGTERM (what ``timeout`` and job
+  schedulers send) raises :class:`Terminated`, a :class:`KeyboardInterrupt`,
+  so it takes the same path as Ctrl-C.
+* :func:`deferred_interrupts` -- SIGINT/SIGTERM are held while a run's files
+  are written, and delivered once they are complete.
+"""
+
+from __future__ import annotations
+
+import errno
+import io
+import json
+import os
+import signal
+import socket
+import threading
+from collections.abc import Callable, Iterator
+from contextlib import contextmanager
+from pathlib import Path
+from typing import Any
+
+import numpy as np
+
+from ..errors import StorageError
+
+HOST = socket.gethostname()
+
+
+class Terminated(KeyboardInterrupt):
+    """SIGTERM, delivered as a :class:`KeyboardInterrupt` (same clean-up path as Ctrl-C)."""
+
+
+def os_error(path: Path | str, e: BaseException, doing: str = "") -> StorageError:
+    """One-line :class:`StorageError` for an OS/I/O error on ``path``.
+
+    Parameters
+    ----------
+    path : Path or str
+        The file or directory concerned.
+    e : BaseException
+        The error (``OSError``, ``sqlite3.Error``, ``ValueError`` from JSON, ...).
+    doing : str
+        What was being done (``"writing"``, ``"reading"``), for the message.
+
+    Returns
+    -------
+    StorageError
+    """
+    what = f"{doing} {path}" if doing else str(path)
+    if isinstance(e, OSError) and e.errno is not None:
+        name = errno.errorcode.get(e.errno, str(e.errno))
+        cause = f"{name}: {os.strerror(e.errno)}"
+        if e.errno == errno.ENOSPC:
+            cause = "ENOSPC: no space left on device"
+        elif e.errno == errno.EROFS:
+            cause = "EROFS: read-only file system"
+        return StorageError(f"{what}: {cause}")
+    msg = str(e) or type(e).__name__
+    low = msg.lower()
+    if "disk is full" in low or "database or disk is full" in low:
+        return StorageError(f"{what}: ENOSPC: no space left on device ({msg})")
+    if "readonly" in low or "read-only" in low:
+        return StorageError(f"{what}: read-only ({msg})")
+    return StorageError(f"{what}: {type(e).__name__}: {msg}")
+
+
+def fsync_dir(d: Path) -> None:
+    """fsync a directory, so a rename inside it is durable (no-op where unsupported)."""
+    try:
+        fd = os.open(d, os.O_RDONLY)
+    except OSError:  # pragma: no cover - platforms without directory fds
+        return
+    try:
+        os.fsync(fd)
+    except OSError:  # pragma: no cover
+        pass
+    finally:
+        os.close(fd)
+
+
+def atomic_write(path: Path, write: Callable[[io.BufferedWriter], None]) -> None:
+    """Write ``path`` durably: temporary name, fsync, rename, fsync the directory.
+
+    Parameters
+    ----------
+    path : Path
+    write : callable
+        ``write(f)`` writes the content to the binary file ``f``.
+
+    Raises
+    ------
+    StorageError
+        Any OS error (the temporary file is removed).
+    """
+    path = Path(path)
+    tmp = path.with_name(f".{path.name}.{os.getpid()}.tmp")
+    try:
+        with open(tmp, "wb") as f:
+            write(f)
+            f.flush()
+            os.fsync(f.fileno())
+        os.replace(tmp, path)
+        fsync_dir(path.parent)
+    except OSError as e:
+        _unlink_quiet(tmp)
+        raise os_error(path, e, "writing") from None
+    except BaseException:
+        _unlink_quiet(tmp)
+        raise
+
+
+def _unlink_quiet(p: Path) -> None:
+    try:
+        p.unlink()
+    except OSError:
+        pass
+
+
+def write_json(path: Path, doc: Any) -> None:
+    """:func:`atomic_write` of a JSON document (NaN/inf are refused)."""
+    data = (json.dumps(doc, indent=2, allow_nan=False) + "\n").encode("utf-8")
+    atomic_write(path, lambda f: f.write(data) and None)
+
+
+def write_npz(path: Path, arrays: dict[str, np.ndarray]) -> None:
+    """:func:`atomic_write` of an ``.npz`` archive (uncompressed)."""
+    atomic_write(path, lambda f: np.savez(f, **arrays))  # type: ignore[arg-type]
+
+
+def read_json_file(path: Path, missing_ok: bool = True) -> dict[str, Any]:
+    """Load a JSON object; ``{}`` when absent and ``missing_ok``.
+
+    Raises
+    ------
+    StorageError
+        Unreadable, not UTF-8, not JSON, or not an object: one line naming the path.
+    """
+    try:
+        text = Path(path).read_bytes().decode("utf-8")
+    except FileNotFoundError:
+        if missing_ok:
+            return {}
+        raise StorageError(f"reading {path}: no such file") from None
+    except OSError as e:
+        raise os_error(path, e, "reading") from None
+    except UnicodeDecodeError as e:
+        raise StorageError(f"reading {path}: not UTF-8 ({e.reason} at byte {e.start})") from None
+    try:
+        doc = json.loads(text)
+    except ValueError as e:
+        raise StorageError(f"reading {path}: corrupt JSON ({e})") from None
+    if not isinstance(doc, dict):
+        raise StorageError(f"reading {path}: corrupt JSON (expected an object, got {type(doc).__name__})")
+    return doc
+
+
+def pid_alive(pid: int) -> bool:
+    """Whether a process with this id exists on this host."""
+    if pid <= 0:
+        return False
+    try:
+        os.kill(pid, 0)
+    except ProcessLookupError:
+        return False
+    except PermissionError:  # exists, owned by someone else
+        return True
+    except OSError:  # pragma: no cover
+        return False
+    return True
+
+
+def _raise_terminated(signum: int, frame: Any) -> None:
+    raise Terminated(f"signal {signum}")
+
+
+def terminate_as_interrupt() -> None:
+    """Make SIGTERM raise :class:`Terminated` in the main thread (idempotent; main thread only)."""
+    if threading.current_thread() is threading.main_thread():
+        signal.signal(signal.SIGTERM, _raise_terminated)
+
+
+@contextmanager
+def deferred_interrupts() -> Iterator[None]:
+    """Hold SIGINT and SIGTERM while the block runs; deliver them after it.
+
+    Used while the files of a run are written, so an interrupt never leaves a
+    run half-written: the files are completed, then the interrupt is raised
+    (:class:`KeyboardInterrupt` or :class:`Terminated`).  Outside the main
+    thread this is a no-op.
+    """
+    if threading.current_thread() is not threading.main_thread():
+        yield
+        return
+    got: list[int] = []
+
+    def hold(signum: int, frame: Any) -> None:
+        got.append(signum)
+
+    old_int = signal.signal(signal.SIGINT, hold)
+    old_term = signal.signal(signal.SIGTERM, hold)
+    try:
+        yield
+    finally:
+        signal.signal(signal.SIGINT, old_int)
+        signal.signal(signal.SIGTERM, old_term)
+    if got:
+        if got[0] == signal.SIGTERM:
+            raise Terminated(f"signal {got[0]}")
+        raise KeyboardInterrupt

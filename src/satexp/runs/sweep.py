@@ -1,0 +1,503 @@
+"""Sweeps: every (seed, grid point, case) of an experiment as one run, on a process pool or Dask.
+
+A sweep is defined by the experiment (and its spec file's hash), the seeds,
+the cases, the ``--grid`` axes, the ``--set`` overrides and the engine.  Its
+id is ``sw-<experiment>-<12 hex of the definition's sha256>``, so the same
+command again finds the same sweep and resumes it (``--resume ID`` names it
+explicitly).  The run id of each (grid point, seed, case) is
+``<sweep-id>-g<grid>-s<seed>-<case>``: re-running a run replaces its row, so a
+resumed sweep holds exactly one row per run.
+
+Execution: the runs are cut into batches (many runs per task, so the
+per-task overhead is amortised), submitted through the futures interface
+(``executor.submit`` / ``client.submit`` and ``as_completed``) to a
+:class:`concurrent.futures.ProcessPoolExecutor`, a
+:class:`distributed.LocalCluster` or a running Dask scheduler.  Workers
+return metrics and, per ``record``, a compact e1 trace (``summary``) or the
+full signals (``all``).  The parent alone writes: each finished batch goes to
+``<sweep-id>/batches/<n>.json`` (durably), then to the registry in one
+transaction.
+"""
+
+from __future__ import annotations
+
+import dataclasses
+import hashlib
+import itertools
+import json
+import math
+import os
+import time
+from collections.abc import Callable, Iterator
+from dataclasses import dataclass, field
+from pathlib import Path
+from typing import Any
+
+import numpy as np
+
+from ..core.params import Params
+from ..errors import SatexpError
+from ..experiments.spec import ExperimentSpec, Override, parse_override
+from . import envinfo
+from .durable import HOST, deferred_interrupts, write_json
+from .registry import Registry
+from .repair import BATCH_DIR, SWEEP_FILE
+from .request import RunRequest
+
+RECORD_MODES = ("none", "summary", "all")
+SUMMARY_POINTS = 400  # samples of the e1 trace a worker returns for --record summary
+
+
+@dataclass
+class GridPoint:
+    """One point of the ``--grid`` product: its index, the override strings and a label."""
+
+    index: int
+    sets: list[str]
+    label: str
+
+
+@dataclass
+class SweepPlan:
+    """A resolved sweep: what to run, and its identity.
+
+    Attributes
+    ----------
+    sweep_id : str
+    def_hash : str
+        sha256 of :attr:`definition`.
+    definition : dict
+        JSON: experiment, spec_sha256, seeds, cases, grid, sets, engine.
+    points : list of GridPoint
+    params : dict
+        ``{(grid index, case): Params}``.
+    seeds : list of int
+    cases : list of str
+    """
+
+    sweep_id: str
+    def_hash: str
+    definition: dict[str, Any]
+    points: list[GridPoint]
+    params: dict[tuple[int, str], Params]
+    seeds: list[int]
+    cases: list[str]
+    engine: str
+
+    @property
+    def n_runs(self) -> int:
+        """Number of runs: grid points x seeds x cases."""
+        return len(self.points) * len(self.seeds) * len(self.cases)
+
+    def run_id(self, g: int, seed: int, case: str) -> str:
+        """Deterministic id of one run of the sweep."""
+        return f"{self.sweep_id}-g{g:03d}-s{seed}-{case}"
+
+    def items(self) -> Iterator[tuple[str, int, int, str]]:
+        """Every run as (run_id, grid index, seed, case), grid-major."""
+        for gp in self.points:
+            for seed in self.seeds:
+                for case in self.cases:
+                    yield self.run_id(gp.index, seed, case), gp.index, seed, case
+
+
+def split_values(text: str) -> list[str]:
+    """``"1,2,[3,4]"`` -> ``["1", "2", "[3,4]"]``: commas outside brackets, braces and quotes."""
+    out, depth, cur, quote = [], 0, "", ""
+    for ch in text:
+        if quote:
+            quote = "" if ch == quote else quote
+        elif ch in "\"'":
+            quote = ch
+        elif ch in "[{":
+            depth += 1
+        elif ch in "]}":
+            depth -= 1
+        elif ch == "," and depth == 0:
+            out.append(cur.strip())
+            cur = ""
+            continue
+        cur += ch
+    out.append(cur.strip())
+    return out
+
+
+def parse_grid(args: list[str]) -> list[tuple[str, list[str]]]:
+    """``--grid key=v1,v2`` arguments -> [(key, [v1, v2])] (each value checked as ``--set key=v``).
+
+    Raises
+    ------
+    SatexpError
+    """
+    axes: list[tuple[str, list[str]]] = []
+    for a in args:
+        key, eq, vals = a.partition("=")
+        key = key.strip()
+        if not eq or not key:
+            raise SatexpError(f"--grid {a!r}: expected KEY=V1,V2,..., e.g. --grid nn.S=5,10,20")
+        values = split_values(vals)
+        if not values or any(v == "" for v in values):
+            raise SatexpError(f"--grid {a!r}: empty value in the list")
+        if key in [k for k, _ in axes]:
+            raise SatexpError(f"--grid {a!r}: key {key!r} given twice")
+        for v in values:
+            parse_override(f"{key}={v}")
+        axes.append((key, values))
+    return axes
+
+
+def plan(spec: ExperimentSpec, seeds: list[int], cases: list[str] | None, grid: list[str],
+         sets: list[str], engine: str) -> SweepPlan:
+    """Resolve a sweep: every grid point's Params for every case, through the spec's override machinery.
+
+    Raises
+    ------
+    SatexpError
+        A bad key or value (one line naming the ``--set``/``--grid`` argument).
+    """
+    from .request import make_request
+
+    axes = parse_grid(grid)
+    base_over = [parse_override(s) for s in sets]
+    req0 = make_request(spec, seeds[0], engine, cases, sets, base_over)
+    case_names = list(req0.cases)
+    points: list[GridPoint] = []
+    params: dict[tuple[int, str], Params] = {}
+    combos = list(itertools.product(*[[f"{k}={v}" for v in vs] for k, vs in axes])) if axes else [()]
+    for i, combo in enumerate(combos):
+        over: list[Override] = list(base_over)
+        for s in combo:
+            over.append(dataclasses.replace(parse_override(s), origin=f"--grid {s}"))
+        resolved = spec.resolve(over, cases=case_names)
+        for c, p in resolved.items():
+            params[(i, c)] = p
+        points.append(GridPoint(i, list(combo), ", ".join(combo) or "(base)"))
+    definition = {"format": "satexp-sweep/1", "experiment": spec.name, "spec_sha256": req0.meta["spec_sha256"],
+                  "seeds": [seeds[0], seeds[-1] + 1] if seeds == list(range(seeds[0], seeds[-1] + 1)) else seeds,
+                  "cases": case_names, "grid": [[k, vs] for k, vs in axes], "sets": list(sets), "engine": engine}
+    h = hashlib.sha256(json.dumps(definition, sort_keys=True).encode()).hexdigest()
+    return SweepPlan(f"sw-{spec.name}-{h[:12]}", h, definition, points, params, list(seeds), case_names, engine)
+
+
+# ------------------------------------------------------------------ workers
+def _worker_init() -> None:
+    """Pool workers leave SIGINT to the parent (which cancels and records)."""
+    import signal
+
+    signal.signal(signal.SIGINT, signal.SIG_IGN)
+
+
+def run_batch(items: list[tuple[str, int, str, Params, str]], record: str) -> list[dict[str, Any]]:
+    """Run a batch of single-case runs (in a worker).
+
+    Parameters
+    ----------
+    items : list of (run_id, seed, case, Params, engine)
+    record : {"none", "summary", "all"}
+
+    Returns
+    -------
+    list of dict
+        Per run: run_id, status, message, metrics, wall_s, host, pid; with
+        ``summary`` an ``e1`` trace of at most :data:`SUMMARY_POINTS`
+        samples (and its times); with ``all`` the full ``signals``,
+        ``weights`` and final weights.
+    """
+    from ..experiments.metrics import case_metrics, jsonable
+    from .compute import simulate_case
+
+    out = []
+    for run_id, seed, case, p, engine in items:
+        t0 = time.perf_counter()
+        r: dict[str, Any] = {"run_id": run_id, "host": HOST, "pid": os.getpid()}
+        try:
+            w, res = simulate_case(p, seed, engine)
+        except SatexpError as e:
+            r.update(status="failed", message=str(e), metrics={}, wall_s=time.perf_counter() - t0)
+            out.append(r)
+            continue
+        m = jsonable(case_metrics(p, res))
+        r.update(status="ok" if res.status == "ok" else "diverged", message=res.message, metrics=m,
+                 wall_s=time.perf_counter() - t0)
+        if record == "summary":
+            e = np.asarray(res.signals["e"])
+            e1 = e[:, 0] if e.ndim == 2 else e
+            step = max(1, math.ceil(p.n_samples / SUMMARY_POINTS))
+            r["e1"] = e1[::step].astype(np.float64)
+            r["e1_t"] = res.t[::step].astype(np.float64)
+        elif record == "all":
+            r["result"] = res
+            r["weights"] = w
+        out.append(r)
+    return out
+
+
+# ---------------------------------------------------------------- executors
+@dataclass
+class Executor:
+    """A futures interface over a process pool or a Dask client."""
+
+    kind: str
+    submit: Callable[..., Any]
+    as_completed: Callable[[list[Any]], Iterator[Any]]
+    cancel: Callable[[list[Any]], None]
+    close: Callable[[], None]
+    workers: int
+    address: str = ""
+
+
+def open_executor(spec: str, workers: int | None, listen: str = "127.0.0.1",
+                  tls: tuple[str, str, str] | None = None) -> Executor:
+    """``local`` (a process pool), ``dask`` (a LocalCluster) or ``dask://HOST:PORT`` / ``tls://HOST:PORT``.
+
+    Parameters
+    ----------
+    spec : str
+    workers : int, optional
+        Default: the cores (``os.cpu_count()``).
+    listen : str
+        Interface a LocalCluster (and its dashboard) listens on.
+    tls : (ca, cert, key), optional
+        Files for :class:`distributed.security.Security` (``tls://`` addresses, or a TLS LocalCluster).
+
+    Raises
+    ------
+    SatexpError
+    """
+    n = workers or os.cpu_count() or 1
+    if n < 1:
+        raise SatexpError(f"--workers {workers}: expected >= 1")
+    if spec == "local":
+        import concurrent.futures as cf
+        import multiprocessing as mp
+
+        pool = cf.ProcessPoolExecutor(max_workers=n, mp_context=mp.get_context("fork"), initializer=_worker_init)
+
+        def cancel(fs: list[Any]) -> None:
+            for f in fs:
+                f.cancel()
+
+        return Executor("local", pool.submit, cf.as_completed, cancel,
+                        lambda: pool.shutdown(wait=True, cancel_futures=True), n)
+    if spec == "dask" or spec.startswith(("dask://", "tcp://", "tls://")):
+        try:
+            import distributed
+            from distributed.security import Security
+        except ImportError as e:
+            raise SatexpError(f"--executor {spec}: dask.distributed is not installed ({e})") from None
+        security = None
+        if tls:
+            ca, cert, key = tls
+            for f in tls:
+                if not Path(f).is_file():
+                    raise SatexpError(f"--tls: no such file {f}")
+            security = Security(tls_ca_file=ca, tls_client_cert=cert, tls_client_key=key,
+                                tls_scheduler_cert=cert, tls_scheduler_key=key,
+                                tls_worker_cert=cert, tls_worker_key=key, require_encryption=True)
+        elif spec.startswith("tls://"):
+            raise SatexpError(f"--executor {spec}: a tls:// scheduler needs --tls-ca, --tls-cert and --tls-key")
+        cluster = None
+        try:
+            if spec == "dask":
+                proto = "tls://" if security else "tcp://"
+                cluster = distributed.LocalCluster(n_workers=n, threads_per_worker=1, processes=True,
+                                                   host=listen, protocol=proto, security=security,
+                                                   dashboard_address=f"{listen}:0", silence_logs=50)
+                client = distributed.Client(cluster, security=security)
+            else:
+                addr = "tcp://" + spec[len("dask://"):] if spec.startswith("dask://") else spec
+                client = distributed.Client(addr, security=security, timeout="10s")
+        except (OSError, TimeoutError, ValueError) as e:
+            if cluster is not None:
+                cluster.close()
+            raise SatexpError(f"--executor {spec}: cannot start or reach the Dask cluster ({type(e).__name__}: "
+                              f"{str(e).splitlines()[0] if str(e) else ''})") from None
+        nw = len(client.scheduler_info().get("workers", {})) or n
+
+        def close() -> None:
+            client.close()
+            if cluster is not None:
+                cluster.close()
+
+        return Executor("dask", lambda fn, *a: client.submit(fn, *a, pure=False), distributed.as_completed,
+                        client.cancel, close, nw, client.scheduler.address)
+    raise SatexpError(f"--executor {spec!r}: expected local, dask, dask://HOST:PORT or tls://HOST:PORT")
+
+
+# ------------------------------------------------------------------ the sweep
+@dataclass
+class SweepResult:
+    """What :func:`run_sweep` did."""
+
+    sweep_id: str
+    n_runs: int
+    skipped: int
+    done: int
+    statuses: dict[str, int] = field(default_factory=dict)
+    wall_s: float = 0.0
+    status: str = "complete"
+    rrd: Path | None = None
+
+
+def batch_size(n_todo: int, workers: int) -> int:
+    """Runs per task: about 8 tasks per worker, at most 64 runs each."""
+    return max(1, min(64, math.ceil(n_todo / max(1, workers * 8))))
+
+
+def _rows_of(plan_: SweepPlan, runs_dir: Path, results: list[dict[str, Any]], where: dict[str, tuple[int, int, str]],
+             record: str, argv: list[str] | None, git: dict[str, Any]) -> list[dict[str, Any]]:
+    from ..core.result import SimResult
+    from .compute import CaseOutput, RunOutput
+    from .store import allocate_named, store
+
+    rows = []
+    for r in results:
+        g, seed, case = where[r["run_id"]]
+        p = plan_.params[(g, case)]
+        gp = plan_.points[g]
+        spec = {"format": "satexp-run-spec/1", "experiment": plan_.definition["experiment"], "seed": seed,
+                "engine": plan_.engine, "sets": list(plan_.definition["sets"]) + gp.sets,
+                "meta": {"spec_sha256": plan_.definition["spec_sha256"]}, "sweep_id": plan_.sweep_id,
+                "grid_point": g, "run_id": r["run_id"],
+                "cases": {case: {"description": "", "params": p.to_dict()}}}
+        mdoc = {"run_id": r["run_id"], "experiment": spec["experiment"], "seed": seed, "engine": plan_.engine,
+                "status": r["status"], "message": r["message"],
+                "cases": {case: {"status": r["status"], "message": r["message"], "metrics": r["metrics"]}}
+                if r["status"] != "failed" else {},
+                "missing_cases": [case] if r["status"] == "failed" else []}
+        path = ""
+        if record == "all" and "result" in r:
+            d = allocate_named(runs_dir, r["run_id"])
+            req = RunRequest(experiment=spec["experiment"], seed=seed, engine=plan_.engine, cases={case: p},
+                             meta=dict(spec["meta"]), sets=spec["sets"])
+            res: SimResult = r.pop("result")
+            out = RunOutput({case: CaseOutput(case, p, r.pop("weights"), res, r["metrics"])},
+                            r["status"], r["message"])
+            store(d, r["run_id"], req, out, envinfo.now_iso(), record=False, argv=argv,
+                  extra_spec={"sweep_id": plan_.sweep_id, "grid_point": g})
+            path = str(d)
+        rows.append({"run_id": r["run_id"], "experiment": spec["experiment"], "seed": seed, "engine": plan_.engine,
+                     "status": r["status"], "message": r["message"], "cases": case, "path": path,
+                     "started": None, "finished": envinfo.now_iso(), "wall_s": r["wall_s"],
+                     "git_commit": git.get("commit"), "git_dirty": git.get("dirty"), "sets": spec["sets"],
+                     "spec": spec, "metrics": mdoc, "host": r["host"], "pid": r["pid"], "sweep_id": plan_.sweep_id})
+    return rows
+
+
+def run_sweep(plan_: SweepPlan, runs_dir: Path, executor: str = "local", workers: int | None = None,
+              record: str = "none", listen: str = "127.0.0.1", tls: tuple[str, str, str] | None = None,
+              argv: list[str] | None = None, progress: Callable[[int, int], None] | None = None) -> SweepResult:
+    """Run (or resume) a sweep; finished runs are skipped.
+
+    Parameters
+    ----------
+    plan_ : SweepPlan
+    runs_dir : Path
+    executor : str
+        ``local``, ``dask``, ``dask://HOST:PORT`` or ``tls://HOST:PORT``.
+    workers : int, optional
+    record : {"none", "summary", "all"}
+    listen : str
+    tls : (ca, cert, key), optional
+    argv : list of str, optional
+    progress : callable, optional
+        ``progress(done, total)`` after each batch (``total`` counts the runs still to do).
+
+    Returns
+    -------
+    SweepResult
+        ``status`` ``complete`` or ``interrupted`` (Ctrl-C, SIGTERM: the
+        finished batches are kept; the sweep can be resumed).
+    """
+    if record not in RECORD_MODES:
+        raise SatexpError(f"--record {record!r}: expected one of {', '.join(RECORD_MODES)}")
+    t0 = time.perf_counter()
+    reg = Registry(runs_dir)
+    reg.ensure()
+    sdir = runs_dir / plan_.sweep_id
+    (sdir / BATCH_DIR).mkdir(parents=True, exist_ok=True)
+    created = envinfo.now_iso()
+    old = reg.sweep(plan_.sweep_id)
+    if old and old.get("sweep_id") == plan_.sweep_id and old["status"] == "running":
+        raise SatexpError(f"sweep {plan_.sweep_id} is running ({old.get('note')}); wait for it or stop it first")
+    sweep_doc = dict(plan_.definition, sweep_id=plan_.sweep_id, def_hash=plan_.def_hash, n_runs=plan_.n_runs,
+                     created=(old or {}).get("started") or created,
+                     points=[{"index": p.index, "sets": p.sets, "label": p.label} for p in plan_.points])
+    if not (sdir / SWEEP_FILE).is_file():
+        write_json(sdir / SWEEP_FILE, sweep_doc)
+    reg.upsert_sweep(plan_.sweep_id, plan_.definition["experiment"], plan_.def_hash, sweep_doc, plan_.n_runs,
+                     "running", sweep_doc["created"])
+    finished = reg.finished_ids(plan_.sweep_id)
+    todo = [it for it in plan_.items() if it[0] not in finished]
+    where = {rid: (g, s, c) for rid, g, s, c in todo}
+    res = SweepResult(plan_.sweep_id, plan_.n_runs, plan_.n_runs - len(todo), 0)
+    git = envinfo.git_info()
+    n_batch_files = len(list((sdir / BATCH_DIR).glob("*.json")))
+    status, message = "complete", ""
+    ex: Executor | None = None
+    futs: list[Any] = []
+    try:
+        if todo:
+            ex = open_executor(executor, workers, listen, tls)
+            bs = batch_size(len(todo), ex.workers)
+            for i in range(0, len(todo), bs):
+                chunk = [(rid, s, c, plan_.params[(g, c)], plan_.engine) for rid, g, s, c in todo[i:i + bs]]
+                futs.append(ex.submit(run_batch, chunk, record))
+            if progress:
+                progress(0, len(todo))
+            for f in ex.as_completed(futs):
+                results = f.result()
+                rows = _rows_of(plan_, runs_dir, results, where, record, argv, git)
+                with deferred_interrupts():  # traces, batch file, then registry rows
+                    if record == "summary":
+                        _collect_summary(sdir, results)
+                    n_batch_files += 1
+                    write_json(sdir / BATCH_DIR / f"{n_batch_files:05d}-{os.getpid()}.json",
+                               {"format": "satexp-sweep-batch/1", "sweep_id": plan_.sweep_id,
+                                "rows": [_jsonable_row(r) for r in rows]})
+                    reg.insert_rows(rows)
+                for r in rows:
+                    res.statuses[r["status"]] = res.statuses.get(r["status"], 0) + 1
+                res.done += len(rows)
+                if progress:
+                    progress(res.done, len(todo))
+    except KeyboardInterrupt:
+        status, message = "interrupted", f"interrupted after {res.done} of {len(todo)} runs"
+        raise
+    except BaseException as e:
+        status, message = "failed", f"{type(e).__name__}: {e}"
+        raise
+    finally:
+        if ex is not None:
+            with deferred_interrupts():
+                ex.cancel(futs)
+                ex.close()
+        res.status = status
+        res.wall_s = time.perf_counter() - t0
+        with deferred_interrupts():
+            reg.upsert_sweep(plan_.sweep_id, plan_.definition["experiment"], plan_.def_hash, sweep_doc,
+                             plan_.n_runs, status, sweep_doc["created"], message, envinfo.now_iso())
+    if record == "summary":
+        from .report import write_summary_rrd
+
+        res.rrd = write_summary_rrd(runs_dir, plan_.sweep_id)
+    return res
+
+
+def _jsonable_row(r: dict[str, Any]) -> dict[str, Any]:
+    return dict(r)
+
+
+def _collect_summary(sdir: Path, results: list[dict[str, Any]]) -> None:
+    """Append the e1 traces of a batch to ``<sweep>/traces/<n>.npz`` (durable; read by the summary)."""
+    from .durable import write_npz
+
+    tdir = sdir / "traces"
+    tdir.mkdir(exist_ok=True)
+    arrs = {}
+    for r in results:
+        if "e1" in r:
+            arrs[f"{r['run_id']}/e1"] = r["e1"]
+            arrs[f"{r['run_id']}/t"] = r["e1_t"]
+    if arrs:
+        write_npz(tdir / f"{len(list(tdir.glob('*.npz'))):05d}-{os.getpid()}.npz", arrs)
