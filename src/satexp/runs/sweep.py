@@ -181,10 +181,24 @@ def plan(spec: ExperimentSpec, seeds: list[int], cases: list[str] | None, grid: 
 
 # ------------------------------------------------------------------ workers
 def _worker_init() -> None:
-    """Pool workers leave SIGINT to the parent (which cancels and records)."""
+    """Pool workers leave SIGINT to the parent (which cancels and records), and exit when it dies.
+
+    A forked worker holds the pool's pipes itself, so it would never see
+    them close after a SIGKILL of the parent; a watchdog thread checks the
+    parent PID instead.
+    """
     import signal
+    import threading
 
     signal.signal(signal.SIGINT, signal.SIG_IGN)
+    parent = os.getppid()
+
+    def watch() -> None:
+        while os.getppid() == parent:
+            time.sleep(0.2)
+        os._exit(1)
+
+    threading.Thread(target=watch, daemon=True, name="satexp-parent-watch").start()
 
 
 def run_batch(items: list[tuple[str, int, str, Params, str]], record: str) -> list[dict[str, Any]]:
@@ -209,7 +223,7 @@ def run_batch(items: list[tuple[str, int, str, Params, str]], record: str) -> li
     out = []
     for run_id, seed, case, p, engine in items:
         t0 = time.perf_counter()
-        r: dict[str, Any] = {"run_id": run_id, "host": HOST, "pid": os.getpid()}
+        r: dict[str, Any] = {"run_id": run_id, "host": HOST, "pid": os.getpid(), "started": envinfo.now_iso()}
         try:
             w, res = simulate_case(p, seed, engine)
         except SatexpError as e:
@@ -378,7 +392,7 @@ def _rows_of(plan_: SweepPlan, runs_dir: Path, results: list[dict[str, Any]], wh
             path = str(d)
         rows.append({"run_id": r["run_id"], "experiment": spec["experiment"], "seed": seed, "engine": plan_.engine,
                      "status": r["status"], "message": r["message"], "cases": case, "path": path,
-                     "started": None, "finished": envinfo.now_iso(), "wall_s": r["wall_s"],
+                     "started": r.get("started"), "finished": envinfo.now_iso(), "wall_s": r["wall_s"],
                      "git_commit": git.get("commit"), "git_dirty": git.get("dirty"), "sets": spec["sets"],
                      "spec": spec, "metrics": mdoc, "host": r["host"], "pid": r["pid"], "sweep_id": plan_.sweep_id})
     return rows
