@@ -22,6 +22,19 @@ from satexp.runs.store import verify_run
 SRC = Path(satexp.__file__).resolve().parents[1]
 RNG_SEED = 20250110  # the random kill delays are drawn from this seed: deterministic
 
+def param_key(suffix: str, plant: str = "pendulum") -> str:
+    """The dotted --set key of a Params leaf ending in ``suffix`` (robust to the Params layout)."""
+    from satexp.core.params import defaults
+    from satexp.runs.registry import flatten_params
+
+    keys = [k for k in flatten_params(defaults(plant).to_dict()) if "[" not in k]
+    return next(k for k in keys if k == suffix or k.endswith("." + suffix))
+
+
+T = param_key("t_final")
+
+
+
 
 def env_with_src() -> dict[str, str]:
     env = dict(os.environ)
@@ -78,7 +91,7 @@ def assert_stored_runs_complete(runs_dir: Path) -> None:
 def test_signal_during_a_run_then_again(tmp_path: Path, sig: int) -> None:
     runs_dir = tmp_path / "runs"
     rng = random.Random(RNG_SEED + int(sig))
-    args = ("run", "flexible_sine", "--no-record", "--set", "t_final=6", "--runs-dir", str(runs_dir))
+    args = ("run", "flexible_sine", "--no-record", "--set", f"{T}=6", "--runs-dir", str(runs_dir))
     assert satexp_run(*args[:-2], "--runs-dir", str(tmp_path / "warm")).returncode == 0  # warm caches
     outcomes = []
     for _ in range(4):  # random points of a run: start-up, a case, writing
@@ -112,7 +125,7 @@ def test_signal_during_a_run_then_again(tmp_path: Path, sig: int) -> None:
 def test_signal_during_a_sweep_then_resume(tmp_path: Path, sig: int) -> None:
     runs_dir = tmp_path / "runs"
     rng = random.Random(RNG_SEED * 3 + int(sig))
-    args = ("sweep", "pendulum", "--seeds", "0:30", "--grid", "nn.S=5,10", "--set", "t_final=2",
+    args = ("sweep", "pendulum", "--seeds", "0:30", "--grid", f"{param_key('nn.S')}=5,10", "--set", f"{T}=2",
             "--record", "all", "--workers", "2", "--no-progress", "--runs-dir", str(runs_dir))
     p = satexp_proc(*args)
     _, err = kill_at(p, sig, rng.uniform(0.8, 2.0))
@@ -138,9 +151,9 @@ def test_damaged_registry_detected_and_rebuilt(tmp_path: Path, damage: str,
                                                capsys: pytest.CaptureFixture[str]) -> None:
     runs_dir = tmp_path / "runs"
     for seed in ("0", "1"):
-        assert satexp_run("run", "pendulum", "--seed", seed, "--no-record", "--set", "t_final=0.3",
+        assert satexp_run("run", "pendulum", "--seed", seed, "--no-record", "--set", f"{T}=0.3",
                           "--runs-dir", str(runs_dir)).returncode == 0
-    assert satexp_run("sweep", "pendulum", "--seeds", "0:3", "--set", "t_final=0.3", "--no-progress",
+    assert satexp_run("sweep", "pendulum", "--seeds", "0:3", "--set", f"{T}=0.3", "--no-progress",
                       "--runs-dir", str(runs_dir)).returncode == 0
     before = {r["run_id"]: (r["status"], r["metrics"]) for r in rows(runs_dir)}
     assert len(before) == 2 + 6
@@ -154,7 +167,7 @@ def test_damaged_registry_detected_and_rebuilt(tmp_path: Path, damage: str,
     else:
         reg.unlink()
     n_folders = len(list(runs_dir.iterdir()))
-    for argv in (["runs"], ["run", "pendulum", "--no-record", "--set", "t_final=0.3"], ["registry", "check"]):
+    for argv in (["runs"], ["run", "pendulum", "--no-record", "--set", f"{T}=0.3"], ["registry", "check"]):
         r = satexp_run(*argv, "--runs-dir", str(runs_dir))
         assert r.returncode != 0 and "Traceback" not in r.stderr + r.stdout, r
         assert "satexp registry rebuild" in r.stderr + r.stdout, r
@@ -169,7 +182,7 @@ def test_damaged_registry_detected_and_rebuilt(tmp_path: Path, damage: str,
 
 
 def test_fresh_runs_dir_creates_the_registry(tmp_path: Path) -> None:
-    assert satexp_run("run", "pendulum", "--no-record", "--set", "t_final=0.2",
+    assert satexp_run("run", "pendulum", "--no-record", "--set", f"{T}=0.2",
                       "--runs-dir", str(tmp_path / "new")).returncode == 0
     assert (tmp_path / "new" / "registry.sqlite").read_bytes()[:16] == b"SQLite format 3\x00"
 
@@ -199,7 +212,7 @@ def test_full_disk_is_one_line_and_the_row_failed(small_tmpfs: Path) -> None:
     # the whole runs dir (registry included) lives on a 1 MiB tmpfs; the signals (several MiB) do not fit.
     # The temporary file is removed on ENOSPC, so the registry (small) can still record the failure.
     runs_dir = small_tmpfs / "runs"
-    r = satexp_run("run", "flexible_sine", "--case", "nn", "--no-record", "--set", "t_final=6",
+    r = satexp_run("run", "flexible_sine", "--case", "nn", "--no-record", "--set", f"{T}=6",
                    "--runs-dir", str(runs_dir))
     assert r.returncode == 1, r
     assert_one_line(r.stderr, "ENOSPC", "signals.npz")
@@ -210,14 +223,14 @@ def test_full_disk_is_one_line_and_the_row_failed(small_tmpfs: Path) -> None:
 
 def test_read_only_runs_dir(small_tmpfs: Path) -> None:
     runs_dir = small_tmpfs / "runs"
-    assert satexp_run("run", "pendulum", "--no-record", "--set", "t_final=0.2",
+    assert satexp_run("run", "pendulum", "--no-record", "--set", f"{T}=0.2",
                       "--runs-dir", str(runs_dir)).returncode == 0
     why = _mount("-o", "remount,ro", str(small_tmpfs))
     if why:
         pytest.skip(why)
     r = satexp_run("runs", "--runs-dir", str(runs_dir))  # read-only command: works
     assert r.returncode == 0 and "pendulum" in r.stdout and "Traceback" not in r.stderr, r
-    r = satexp_run("run", "pendulum", "--no-record", "--set", "t_final=0.2", "--runs-dir", str(runs_dir))
+    r = satexp_run("run", "pendulum", "--no-record", "--set", f"{T}=0.2", "--runs-dir", str(runs_dir))
     assert r.returncode != 0
     assert_one_line(r.stderr, str(runs_dir), "read-only")
     r = satexp_run("sweep", "pendulum", "--seeds", "0:2", "--no-progress", "--runs-dir", str(runs_dir))
@@ -237,18 +250,22 @@ def test_runs_dir_is_a_file(tmp_path: Path, capsys: pytest.CaptureFixture[str]) 
 
 def test_corrupt_json_and_edited_spec(tmp_path: Path, capsys: pytest.CaptureFixture[str]) -> None:
     rd = ["--runs-dir", str(tmp_path / "runs")]
-    assert cli.main(["run", "pendulum", "--no-record", "--set", "t_final=0.2", *rd]) == 0
+    assert cli.main(["run", "pendulum", "--no-record", "--set", f"{T}=0.2", *rd]) == 0
     d = next(x for x in (tmp_path / "runs").iterdir() if x.is_dir())
     capsys.readouterr()
     spec = json.loads((d / "spec.json").read_text())
-    spec["cases"]["nn"]["params"]["nn"]["S"] = "fast"
+    s_key = param_key("nn.S")
+    node = spec["cases"]["nn"]["params"]
+    for k in s_key.split(".")[:-1]:
+        node = node[k]
+    node[s_key.split(".")[-1]] = "fast"
     (d / "spec.json").write_text(json.dumps(spec))
     assert cli.main(["rerun", d.name, *rd]) == 2
-    assert_one_line(capsys.readouterr().err, "spec.json", "cases.nn.params.nn.S")
-    spec["cases"]["nn"]["params"]["nn"]["S"] = -3.0
+    assert_one_line(capsys.readouterr().err, "spec.json", f"cases.nn.params.{s_key}")
+    node[s_key.split(".")[-1]] = -3.0
     (d / "spec.json").write_text(json.dumps(spec))
     assert cli.main(["rerun", d.name, *rd]) == 2
-    assert_one_line(capsys.readouterr().err, "spec.json", "nn.S")
+    assert_one_line(capsys.readouterr().err, "spec.json", s_key)
     (d / "metrics.json").write_text("{ not json")
     assert cli.main(["show", d.name, *rd]) != 0
     assert_one_line(capsys.readouterr().err, "metrics.json", "corrupt JSON")
@@ -259,7 +276,7 @@ def test_corrupt_json_and_edited_spec(tmp_path: Path, capsys: pytest.CaptureFixt
 
 def test_huge_seed_is_stored(tmp_path: Path, capsys: pytest.CaptureFixture[str]) -> None:
     rd = ["--runs-dir", str(tmp_path / "runs")]
-    rc = cli.main(["run", "pendulum", "--seed", str(2**70), "--no-record", "--set", "t_final=0.2", *rd])
+    rc = cli.main(["run", "pendulum", "--seed", str(2**70), "--no-record", "--set", f"{T}=0.2", *rd])
     err = capsys.readouterr().err
     assert rc == 0 or (err.startswith("satexp: error: ") and err.count("\n") == 1), err
     if rc == 0:
@@ -281,7 +298,7 @@ def test_unreadable_spec_breaks_neither_list_nor_run(tmp_path: Path, monkeypatch
 
 def test_sigterm_row_marked_interrupted(tmp_path: Path) -> None:
     runs_dir = tmp_path / "runs"
-    p = satexp_proc("run", "flexible_sine", "--engine", "python", "--no-record", "--set", "t_final=5",
+    p = satexp_proc("run", "flexible_sine", "--engine", "python", "--no-record", "--set", f"{T}=5",
                     "--runs-dir", str(runs_dir))
     deadline = time.time() + 60
     while time.time() < deadline and not (runs_dir / "registry.sqlite").exists():
@@ -297,7 +314,7 @@ def test_sigterm_row_marked_interrupted(tmp_path: Path) -> None:
 
 def test_killed_run_shows_crashed(tmp_path: Path) -> None:
     runs_dir = tmp_path / "runs"
-    p = satexp_proc("run", "flexible_sine", "--engine", "python", "--no-record", "--set", "t_final=5",
+    p = satexp_proc("run", "flexible_sine", "--engine", "python", "--no-record", "--set", f"{T}=5",
                     "--runs-dir", str(runs_dir))
     deadline = time.time() + 60
     while time.time() < deadline and not rows_exist(runs_dir):

@@ -16,8 +16,26 @@ from satexp.runs.registry import Registry
 from satexp.runs.report import aggregate
 from satexp.runs.sweep import plan, split_values
 
-GRID = ["--grid", "nn.S=5,10", "--grid", "Kv=[5],[10],[20]"]
-SHORT = ["--set", "t_final=0.4"]
+S_KEY, KV_KEY, T_KEY = "nn.S", "Kv", "t_final"  # replaced below by the actual Params paths
+
+def param_key(suffix: str, plant: str = "pendulum") -> str:
+    """The dotted --set key of a Params leaf ending in ``suffix`` (robust to the Params layout)."""
+    from satexp.core.params import defaults
+    from satexp.runs.registry import flatten_params
+
+    keys = [k for k in flatten_params(defaults(plant).to_dict()) if "[" not in k]
+    return next(k for k in keys if k == suffix or k.endswith("." + suffix))
+
+
+S_KEY, KV_KEY, T_KEY = param_key("nn.S"), param_key("Kv"), param_key("t_final")
+GRID = ["--grid", f"{S_KEY}=5,10", "--grid", f"{KV_KEY}=[5],[10],[20]"]
+SHORT = ["--set", f"{T_KEY}=0.4"]
+
+
+def leaf(d: dict, key: str):  # type: ignore[no-untyped-def]
+    for k in key.split("."):
+        d = d[k]
+    return d
 
 
 def sweep(tmp_path: Path, name: str, *extra: str) -> int:
@@ -37,7 +55,8 @@ def test_grid_of_2x3_with_4_seeds_gives_24_runs_per_case(tmp_path: Path) -> None
     assert len(rs) == 48 and {r["status"] for r in rs} == {"ok"}
     # the grid values reached the runs (through the spec's override machinery)
     spec = json.loads(next(r for r in rs if r["run_id"].endswith("g005-s3-nn"))["spec_json"])
-    assert spec["cases"]["nn"]["params"]["Kv"] == [20.0] and spec["cases"]["nn"]["params"]["nn"]["S"] == 10.0
+    pd_ = spec["cases"]["nn"]["params"]
+    assert leaf(pd_, KV_KEY) == [20.0] and leaf(pd_, S_KEY) == 10.0
     # and a run's metrics equal an independent single-process simulation
     from satexp.experiments.metrics import case_metrics, jsonable
     from satexp.core.params import from_dict
@@ -86,10 +105,10 @@ def test_sweep_report_statistics_and_csv(tmp_path: Path, capsys: pytest.CaptureF
     assert cli.main(["sweep-report", "sw-pendulum", "--runs-dir", str(tmp_path / "s"), "--csv",
                      str(tmp_path / "out.csv")]) == 0
     out = capsys.readouterr().out
-    assert "95% CI" in out and "nn.S=10, Kv=[20]" in out
+    assert "95% CI" in out and f"{S_KEY}=10, {KV_KEY}=[20]" in out
     with open(tmp_path / "out.csv") as f:
         table = list(csv.DictReader(f))
-    row = next(r for r in table if r["grid"] == "nn.S=5, Kv=[10]" and r["case"] == "nn" and r["metric"] == "e1_rms")
+    row = next(r for r in table if r["grid"] == f"{S_KEY}=5, {KV_KEY}=[10]" and r["case"] == "nn" and r["metric"] == "e1_rms")
     vals = np.array([r["metrics"]["nn"]["e1_rms"] for r in Registry(tmp_path / "s").query()
                      if r["run_id"].endswith(("-nn",)) and "-g001-" in r["run_id"]])
     assert vals.size == 4 and int(row["n"]) == 4
@@ -135,10 +154,10 @@ def test_record_all_writes_complete_run_folders(tmp_path: Path, capsys: pytest.C
 
 @pytest.mark.parametrize("argv, words", [
     (["--seeds", "3:1"], ["--seeds"]),
-    (["--seeds", "0:2", "--grid", "nn.S"], ["--grid"]),
+    (["--seeds", "0:2", "--grid", S_KEY], ["--grid"]),
     (["--seeds", "0:2", "--grid", "nn.Q=1,2"], ["nn.Q"]),
-    (["--seeds", "0:2", "--grid", "nn.S=1,x"], ["nn.S"]),
-    (["--seeds", "0:2", "--grid", "nn.S=-1,2"], ["--grid nn.S=-1"]),
+    (["--seeds", "0:2", "--grid", f"{S_KEY}=1,x"], [S_KEY]),
+    (["--seeds", "0:2", "--grid", f"{S_KEY}=-1,2"], [f"--grid {S_KEY}=-1"]),
     (["--seeds", "0:2", "--executor", "spark"], ["--executor"]),
     (["--seeds", "0:2", "--workers", "0"], ["--workers"]),
     (["--seeds", "0:2", "--case", "zz"], ["zz"]),
@@ -157,7 +176,6 @@ def test_bad_sweep_arguments_one_line(tmp_path: Path, argv: list[str], words: li
 def test_split_values_and_plan_identity() -> None:
     assert split_values("1,2,[3,4],{ a = 1, b = 2 },'x,y'") == ["1", "2", "[3,4]", "{ a = 1, b = 2 }", "'x,y'"]
     spec = experiments.load_experiment("pendulum")
-    a = plan(spec, [0, 1], None, ["nn.S=1,2"], ["t_final=1"], "c")
-    b = plan(spec, [0, 1], None, ["nn.S=1,2"], ["t_final=1"], "c")
-    c = plan(spec, [0, 1, 2], None, ["nn.S=1,2"], ["t_final=1"], "c")
+    g, t = [f"{S_KEY}=1,2"], [f"{T_KEY}=1"]
+    a, b, c = plan(spec, [0, 1], None, g, t, "c"), plan(spec, [0, 1], None, g, t, "c"), plan(spec, [0, 1, 2], None, g, t, "c")
     assert a.sweep_id == b.sweep_id != c.sweep_id and a.n_runs == 2 * 2 * 2
