@@ -14,7 +14,7 @@ import satexp
 from satexp import cli
 
 SRC = Path(satexp.__file__).resolve().parents[1]
-COMMANDS = ("list", "run", "runs", "show", "compare", "rerun", "view", "export")
+COMMANDS = ("list", "run", "runs", "show", "compare", "rerun", "view", "export", "registry", "sweep", "sweep-report")
 SHORT = ["--set", "t_final=0.3"]
 
 

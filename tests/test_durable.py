@@ -100,8 +100,9 @@ def test_signal_during_a_run_then_again(tmp_path: Path, sig: int) -> None:
         _, err = kill_at(p, sig, rng.uniform(0.3, 1.3))
         n1 = len(rows(runs_dir)) if (runs_dir / "registry.sqlite").exists() else 0
         if p.returncode == -sig and sig != signal.SIGKILL:
-            assert n1 == n0, "a signal killed the process after it had registered its run"
-            continue  # arrived during interpreter start-up, before satexp installed its handlers
+            # only during interpreter start-up, before satexp installed its handlers: nothing registered
+            assert n1 == n0, ("a signal killed the process after it had registered its run", err)
+            continue
         assert "Traceback" not in err, err
         outcomes.append(p.returncode)
     assert satexp_run(*args).returncode == 0  # "resume": the run again

@@ -853,5 +853,15 @@ def main(argv: Sequence[str] | None = None) -> int:
         return e.code if isinstance(e.code, int) else EXIT_OK
 
 
+def _script() -> int:  # pragma: no cover - `python -m satexp.cli`
+    """Run :func:`main`, then ignore SIGINT/SIGTERM while the interpreter exits (no late traceback)."""
+    import signal
+
+    rc = main()
+    signal.signal(signal.SIGINT, signal.SIG_IGN)
+    signal.signal(signal.SIGTERM, signal.SIG_IGN)
+    return rc
+
+
 if __name__ == "__main__":  # pragma: no cover
-    sys.exit(main())
+    sys.exit(_script())

@@ -187,14 +187,24 @@ def terminate_as_interrupt() -> None:
         signal.signal(signal.SIGTERM, _raise_terminated)
 
 
+_HELD: list[list[int]] = []  # signals held by the active deferred_interrupts blocks (innermost last)
+
+
+def _raise_for(signum: int) -> None:
+    if signum == signal.SIGTERM:
+        raise Terminated(f"signal {signum}")
+    raise KeyboardInterrupt
+
+
 @contextmanager
 def deferred_interrupts() -> Iterator[None]:
     """Hold SIGINT and SIGTERM while the block runs; deliver them after it.
 
-    Used while the files of a run are written, so an interrupt never leaves a
-    run half-written: the files are completed, then the interrupt is raised
-    (:class:`KeyboardInterrupt` or :class:`Terminated`).  Outside the main
-    thread this is a no-op.
+    Used while a run is registered and its files are written, so an
+    interrupt never leaves a run half-written or a row half-updated: the
+    block completes, then the interrupt is raised (:class:`KeyboardInterrupt`
+    or :class:`Terminated`).  :func:`interruptible` opens a window inside it
+    (the computation).  Outside the main thread this is a no-op.
     """
     if threading.current_thread() is not threading.main_thread():
         yield
@@ -206,12 +216,35 @@ def deferred_interrupts() -> Iterator[None]:
 
     old_int = signal.signal(signal.SIGINT, hold)
     old_term = signal.signal(signal.SIGTERM, hold)
+    _HELD.append(got)
+    try:
+        yield
+    finally:
+        _HELD.pop()
+        signal.signal(signal.SIGINT, old_int)
+        signal.signal(signal.SIGTERM, old_term)
+    if got:
+        _raise_for(got[0])
+
+
+def pending_interrupt() -> bool:
+    """Whether a signal is being held by the innermost :func:`deferred_interrupts` block."""
+    return bool(_HELD and _HELD[-1])
+
+
+@contextmanager
+def interruptible() -> Iterator[None]:
+    """Inside :func:`deferred_interrupts`: let SIGINT/SIGTERM raise at once (a held one is raised on entry)."""
+    if threading.current_thread() is not threading.main_thread() or not _HELD:
+        yield
+        return
+    got = _HELD[-1]
+    if got:
+        _raise_for(got.pop(0))
+    old_int = signal.signal(signal.SIGINT, signal.default_int_handler)
+    old_term = signal.signal(signal.SIGTERM, _raise_terminated)
     try:
         yield
     finally:
         signal.signal(signal.SIGINT, old_int)
         signal.signal(signal.SIGTERM, old_term)
-    if got:
-        if got[0] == signal.SIGTERM:
-            raise Terminated(f"signal {got[0]}")
-        raise KeyboardInterrupt

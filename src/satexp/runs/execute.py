@@ -16,7 +16,7 @@ from typing import Any
 from ..errors import SatexpError, StorageError
 from . import envinfo
 from .compute import RunOutput, compute
-from .durable import deferred_interrupts
+from .durable import deferred_interrupts, interruptible, pending_interrupt
 from .registry import Registry
 from .request import RunRequest
 from .store import _finish_env, allocate, metrics_doc, store
@@ -59,41 +59,40 @@ def run(req: RunRequest, runs_dir: Path, record: bool = True, argv: list[str] | 
     reg = Registry(runs_dir)
     reg.ensure()  # a damaged registry is reported before any run folder is created
     started = envinfo.now_iso()
-    run_id, run_dir = allocate(runs_dir, req.experiment, req.seed)
-    reg.start(run_id, req.experiment, req.seed, req.engine, run_dir, started, list(req.cases),
-              req.sets, req.spec_dict(), envinfo.git_info())
-    status, message, doc = "failed", "", {}
-    try:
+    # Signals are held for the whole run except the computation itself, so
+    # the row is registered, the files written and the row finished as units.
+    with deferred_interrupts():
+        run_id, run_dir = allocate(runs_dir, req.experiment, req.seed)
+        reg.start(run_id, req.experiment, req.seed, req.engine, run_dir, started, list(req.cases),
+                  req.sets, req.spec_dict(), envinfo.git_info())
+        status, message, doc = "failed", "", {}
         try:
-            out = compute(req, on_case)  # Ctrl-C / SIGTERM here: status "interrupted", partial cases
-        except SatexpError as e:
-            message = str(e)
-            with deferred_interrupts():
+            try:
+                with interruptible():  # Ctrl-C / SIGTERM here: status "interrupted", the cases done kept
+                    out = compute(req, on_case)
+            except SatexpError as e:
+                message = str(e)
                 store(run_dir, run_id, req, RunOutput({}, "failed", message), started, record=False, argv=argv)
-            raise
-        except KeyboardInterrupt:
-            status, message = "interrupted", "interrupted"
-            raise
-        except Exception as e:
-            message = f"{type(e).__name__}: {e}"
-            raise
-        status, message = out.status, out.message
-        doc = metrics_doc(run_id, req, out)
-        try:
-            with deferred_interrupts():  # the files are completed, then the interrupt is delivered
+                raise
+            except KeyboardInterrupt:  # on entry, or between cases' bookkeeping
+                out = RunOutput({}, "interrupted", "interrupted before the first case")
+            except Exception as e:
+                message = f"{type(e).__name__}: {e}"
+                raise
+            status, message = out.status, out.message
+            doc = metrics_doc(run_id, req, out)
+            try:
                 store(run_dir, run_id, req, out, started, record=record, argv=argv)
-        except KeyboardInterrupt:
-            status = "interrupted"
-            message = (message + "; " if message else "") + "interrupted while writing the run (files completed)"
-            raise
-        except Exception as e:
-            status = "failed"
-            message = (message + "; " if message else "") + f"writing the run failed: {e}"
-            raise
-    finally:
-        finished = envinfo.now_iso()
-        wall = time.perf_counter() - t0
-        with deferred_interrupts():
+            except Exception as e:
+                status = "failed"
+                message = (message + "; " if message else "") + f"writing the run failed: {e}"
+                raise
+            if pending_interrupt() and status != "interrupted":
+                status = "interrupted"
+                message = (message + "; " if message else "") + "interrupted while writing the run (files completed)"
+        finally:
+            finished = envinfo.now_iso()
+            wall = time.perf_counter() - t0
             try:
                 _finish_env(run_dir, finished, status)
             except StorageError:
