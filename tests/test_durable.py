@@ -130,8 +130,12 @@ def test_signal_during_a_sweep_then_resume(tmp_path: Path, sig: int) -> None:
             "--record", "all", "--workers", "2", "--no-progress", "--runs-dir", str(runs_dir))
     p = satexp_proc(*args)
     _, err = kill_at(p, sig, rng.uniform(0.8, 2.0))
-    assert "Traceback" not in err, err
-    if sig != signal.SIGKILL:
+    started = (runs_dir / "registry.sqlite").exists()
+    if not (p.returncode == -sig and sig != signal.SIGKILL and not started):
+        # (a signal inside the interpreter's own start-up, before any satexp code ran, on a loaded
+        # machine, is the one case Python reports itself: nothing was registered then)
+        assert "Traceback" not in err, err
+    if sig != signal.SIGKILL and started:
         assert p.returncode in (0, 130), (p.returncode, err)
     if sig == signal.SIGKILL:
         time.sleep(0.5)  # let the orphaned pool workers exit

@@ -12,18 +12,23 @@ Heavy imports (rich, rerun) happen only in the commands that need them, so
 
 from __future__ import annotations
 
-import argparse
-import dataclasses
-import functools
-import json
 import sys
-import time
-from collections.abc import Sequence
-from pathlib import Path
-from typing import Any, NoReturn
 
-from . import __version__
-from .errors import SatexpError
+try:  # a Ctrl-C while the interpreter is still importing is one line too, not a traceback
+    import argparse
+    import dataclasses
+    import functools
+    import json
+    import time
+    from collections.abc import Sequence
+    from pathlib import Path
+    from typing import Any, NoReturn
+
+    from . import __version__
+    from .errors import SatexpError
+except KeyboardInterrupt:  # pragma: no cover - timing-dependent
+    print("satexp: interrupted", file=sys.stderr)
+    raise SystemExit(130) from None
 
 EXIT_OK, EXIT_FAILED, EXIT_USAGE, EXIT_INTERRUPTED = 0, 1, 2, 130
 KEY_METRICS = ("e1_rms", "e1_max", "sat_frac", "W_norm_final")
@@ -866,10 +871,13 @@ def main(argv: Sequence[str] | None = None) -> int:
     int
         Exit status.
     """
-    import sqlite3
+    try:
+        import sqlite3
 
-    from .runs.durable import os_error, terminate_as_interrupt
-
+        from .runs.durable import os_error, terminate_as_interrupt
+    except KeyboardInterrupt:  # pragma: no cover - timing-dependent: Ctrl-C during start-up
+        print("satexp: interrupted", file=sys.stderr)
+        return EXIT_INTERRUPTED
     argv = list(sys.argv[1:] if argv is None else argv)
     terminate_as_interrupt()  # SIGTERM (timeout, job schedulers) takes Ctrl-C's path
     args: Any = None
