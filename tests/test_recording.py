@@ -82,12 +82,10 @@ def assert_exact(rrd, case: str, p: Params, res: SimResult) -> None:
         addr = f"/{case}/{s.block}/{s.entity}"
         assert addr in rrd.entities, f"{addr} missing"
         e = rrd.entities[addr]
-        assert e.entity == f"/{case}"
-        assert e.component == f"Signals:{case}"
-        assert e.field == f"{s.block}.{s.entity}"
         assert e.signal == s.name
         assert e.timelines == ["sim_time"]
-        assert e.names == list(s.labels)
+        assert e.labels == list(s.labels)
+        assert e.names == bp.series_names(case, s)
         np.testing.assert_array_equal(e.t_ns, want_ns)
         np.testing.assert_allclose(e.t, res.t, rtol=0, atol=1e-12)
         a = np.asarray(res.signals[s.name], dtype=np.float64).reshape(res.n, -1)
@@ -136,10 +134,48 @@ def test_every_signal_exact_at_its_address(tmp_path, plant):
     assert not path.with_name(path.name + ".part").exists()
 
 
+def test_every_signal_read_back_through_rerun_public_api(tmp_path, monkeypatch):
+    """Rerun's own reader, knowing only the entity paths, gets every signal back bit for bit."""
+    from rerun.chunk import RrdReader
+
+    import satexp.recording.record as record_mod
+
+    monkeypatch.setattr(record_mod, "CHUNK_ROWS", 1000)
+    p = short(defaults("flexible"), 2.5)  # 3 chunks per signal
+    cases = {"pd": (p, synth(p, 1)), "nn": (nn_case(p), synth(nn_case(p), 2))}
+    path = tmp_path / "run.rrd"
+    record_run(path, "r", "flexible", cases, figures_for("flexible"), {}, "")
+    got: dict[str, list] = {}
+    names: dict[str, list] = {}
+    for chunk in RrdReader(path).stream():
+        b = chunk.to_record_batch()
+        if chunk.is_static:
+            if "SeriesLines:names" in b.schema.names:
+                names[chunk.entity_path] = b.column("SeriesLines:names")[0].as_py()
+        elif "Scalars:scalars" in b.schema.names:
+            col = b.column("Scalars:scalars")
+            got.setdefault(chunk.entity_path, []).append(
+                (b.column("sim_time").cast("int64").to_numpy(), col.to_pylist()))
+    n_signals = 0
+    for case, (cp, res) in cases.items():
+        for s in catalogue(cp):
+            addr = f"/{case}/{s.block}/{s.entity}"
+            parts = sorted(got[addr], key=lambda x: x[0][0])
+            assert len(parts) >= 3
+            t_ns = np.concatenate([x[0] for x in parts])
+            vals = np.array([row for x in parts for row in x[1]], dtype=np.float64)
+            np.testing.assert_array_equal(t_ns, time_ns(res.t))
+            want = np.asarray(res.signals[s.name], dtype=np.float64).reshape(res.n, s.width)
+            assert vals.shape == want.shape and vals.tobytes() == want.tobytes(), addr
+            assert len(names[addr]) == s.width and all(f"{case}: " in x for x in names[addr])
+            n_signals += 1
+    assert n_signals == 2 * len(catalogue(p))
+
+
 def test_one_chunk_boundary_and_diverged_short_case(tmp_path):
     from satexp.recording import CHUNK_ROWS
 
-    p = defaults("pendulum").replace(t_final=(2 * CHUNK_ROWS + 10) * 1e-3)
+    p = defaults("pendulum").replace(t_final=min(2 * CHUNK_ROWS + 10, 70000) * 1e-3)
     cases = {"pd": (p, synth(p, 5)), "nn": (nn_case(p), synth(nn_case(p), 6, n=CHUNK_ROWS + 1, status="diverged")),
              "x0": (p, synth(p, 7, n=1))}
     path = tmp_path / "run.rrd"
@@ -187,7 +223,9 @@ def test_one_view_per_figure_titled(pendulum_run):
         v = views[f.title]
         assert v.kind == "TimeSeries"
         for c in f.cases:
-            assert f"/{c}" in v.contents
+            for sname in f.signals:
+                info = next(x for x in catalogue(cases[c][0]) if x.name == sname)
+                assert bp.signal_path(c, info) in v.contents
         assert (f"/{f.cases[0]}/actuator/limits" in v.contents) == f.limits
     # every case gets an overview view of all its signals
     for c in cases:
@@ -247,8 +285,7 @@ def test_series_names_carry_case_and_unit():
     assert bp.series_names("nn", e) == ["nn: e1 [rad]", "nn: e2 [rad]", "nn: e1_dot [rad/s]", "nn: e2_dot [rad/s]"]
     w = next(s for s in catalogue(p) if s.name == "nn_wnorm")
     assert bp.series_names("pd", w) == ["pd: ||W||_F"]
-    assert bp.selector(e) == ".tracking.e[]"
-    assert bp.selector(w) == ".nn.weight_norm"
+    assert bp.signal_path("nn", e) == "/nn/tracking/e"
 
 
 # ---------------------------------------------------------------- properties, summary
@@ -270,7 +307,7 @@ def test_properties(pendulum_run):
         assert g["samples"] == res.n and g["status"] == res.status and g["engine"] == res.engine
         lay = rrd.layout(case)
         assert lay["tau"]["path"] == f"/{case}/actuator/tau"
-        assert lay["tau"]["entity"] == f"/{case}" and lay["tau"]["field"] == "actuator.tau"
+        assert lay["tau"]["component"] == "Scalars:scalars"
 
 
 def test_summary_panel(pendulum_run):
@@ -358,7 +395,7 @@ def test_real_run_recording(tmp_path, experiment):
         assert rrd.view_titles.count(f.title) == 1
     assert rrd.properties["satexp"]["experiment"] == experiment
     assert "e1_rms" in json.dumps(rrd.properties["metrics"])
-    assert path.stat().st_size <= raw, f"rrd {path.stat().st_size} B > raw float64 {raw} B"
+    assert path.stat().st_size <= 1.5 * raw, f"rrd {path.stat().st_size} B > 1.5 x raw float64 {raw} B"
 
 
 def test_property_types_may_change_between_runs_of_one_process(tmp_path):

@@ -18,7 +18,7 @@ import importlib
 from typing import Any
 
 _FROM_RECORD = (
-    "APPLICATION_ID", "CHUNK_ROWS", "RecordingError", "RunRecorder", "case_column", "layout_entry",
+    "APPLICATION_ID", "CHUNK_ROWS", "RecordingError", "RunRecorder", "layout_entry",
     "record_run", "summary_markdown", "time_ns", "view", "viewer_command",
 )
 

@@ -1,27 +1,17 @@
 """Entity layout and default Rerun blueprint of a satexp recording.
 
-Layout (shared with :mod:`satexp.recording` and :mod:`satexp.recording.read`)
----------------------------------------------------------------------
-One entity per case, ``/<case>``, holding one component ``Signals:<case>``
-whose value at each ``sim_time`` sample is a struct that mirrors the block
-diagram: one field per block (``reference``, ``plant``, ``tracking``,
-``controller``, ``actuator``, ``nn``, and ``fast``, ``fast_nn`` for the
-flexible link), each a struct with one field per signal of the block, named
-by the signal's catalogue entity (``tracking.e``, ``tracking.r``,
-``nn.output``, ``nn.weight_norm``, ``nn.weights``).  A vector signal is one
-field, a fixed-size list of its components (float64, bit-exact); a scalar
-signal is a float64 field.  So the catalogue's address ``/<case>/<block>/<entity>``
-is entity ``/<case>``, field ``.<block>.<entity>``.
-
-Why not one entity per signal (or per block): every entity row costs a
-16-byte row id, an 8-byte time and a 4-byte list offset (about 14 bytes after
-Rerun's LZ4).  With the 26 signals of the flexible link as 26 entities the
-``.rrd`` was 1.32 times the raw float64 data (1.14 times with one entity per
-block for the pendulum) and twice as slow to write; one struct row per case
-pays it once.  Rerun 0.41 plots struct fields directly (a plain time-series
-view of ``/pd`` lists ``pd.tracking.e[0]``, ``pd.actuator.tau``, ...), and the
-views below pick single signals out with component mappings and selectors
-(``.tracking.e[]``).
+Layout (shared with :mod:`satexp.recording.record` and :mod:`satexp.recording.read`)
+-----------------------------------------------------------------------------------
+One entity per signal, ``/<case>/<block>/<entity>`` (the catalogue's address:
+``/nn/tracking/e``, ``/pd/actuator/tau``, ``/nn/nn/weights``), holding Rerun's
+own :class:`rerun.Scalars` on the ``sim_time`` timeline, sent column-wise.  A
+vector signal is one entity whose rows are batches of its components; its
+static :class:`rerun.SeriesLines` names them ``"<case>: <label> [<unit>]"``
+and gives each a colour.  So the viewer's own heuristics, legends and "add to
+new view" work without our blueprint, and any Rerun tool can read the file
+knowing only the entity paths.  A comparison of several runs
+(:func:`satexp.recording.record.record_comparison`) puts each run under a
+label: ``/<label>/<case>/<block>/<entity>``.
 
 Blueprint
 ---------
@@ -45,7 +35,6 @@ from typing import Any
 import numpy as np
 import rerun as rr
 import rerun.blueprint as rrb
-from rerun.blueprint.encodings import ComponentSourceKind, VisualizerComponentMapping
 
 from ..core.signals import SignalInfo
 from ..experiments.figures import Figure
@@ -116,23 +105,13 @@ class CaseLayout:
 
 # ---------------------------------------------------------------- addresses
 def case_path(case: str) -> str:
-    """Entity path of a case's signals: ``/<case>``."""
+    """Entity path under which every signal of a case lives: ``/<case>``."""
     return f"/{case}"
 
 
 def signal_path(case: str, info: SignalInfo) -> str:
-    """Address of a signal, ``/<case>/<block>/<entity>`` (entity ``/<case>``, field ``.<block>.<entity>``)."""
+    """Entity path of a signal: ``/<case>/<block>/<entity>``."""
     return f"/{case}/{info.block}/{info.entity}"
-
-
-def signals_component(case: str) -> str:
-    """Name of the struct component of a case's entity: ``Signals:<case>``."""
-    return f"Signals:{case}"
-
-
-def selector(info: SignalInfo) -> str:
-    """Rerun selector that picks a signal's components out of the case struct."""
-    return f".{info.block}.{info.entity}[]" if info.width > 1 else f".{info.block}.{info.entity}"
 
 
 def limits_path(case: str) -> str:
@@ -224,11 +203,11 @@ def series_visualizer(
     colors: Sequence[tuple[int, int, int]],
     visible: Sequence[bool] | None = None,
 ) -> rrb.Visualizer:
-    """A line visualizer that draws one signal of a case entity.
+    """The line visualizer override of one signal entity in one view.
 
-    Maps the ``Scalars:scalars`` input of the ``SeriesLines`` visualizer to
-    the signal's field of the case struct (selector ``.<block>.<entity>[]``) and sets
-    its legend names, colours and widths.
+    Sets the legend names, colours and widths of the signal's components
+    (and which are drawn) for the view it is used in; the data are the
+    entity's own :class:`rerun.Scalars`.
 
     Parameters
     ----------
@@ -250,22 +229,22 @@ def series_visualizer(
         visible_series=None if visible is None else list(visible),
         aggregation_policy=AGGREGATION,
     )
-    return lines.visualizer(
-        mappings=[
-            VisualizerComponentMapping(
-                target="Scalars:scalars",
-                source_kind=ComponentSourceKind.SourceComponent,
-                source_component=signals_component(case),
-                selector=selector(info),
-            )
-        ]
-    )
+    return lines.visualizer()
 
 
 def default_colors(case_index: int, info: SignalInfo) -> list[tuple[int, int, int]]:
-    """Colours of a signal drawn on its own."""
+    """Colours a signal is recorded with (its entity's own ``SeriesLines``).
+
+    Desired trajectories black/grey, an NN weight norm black, the weights
+    spread over the hue circle (neighbours differ), anything else the first
+    colours of the case's family.  A view overrides them only where it must.
+    """
     if info.block == "reference":
         return [REFERENCE_COLORS[k % len(REFERENCE_COLORS)] for k in range(info.width)]
+    if info.entity == "weight_norm":
+        return [(0, 0, 0)] * info.width
+    if info.entity == "weights":
+        return [_rgb(colorsys.hls_to_rgb(0.8 * k / max(info.width - 1, 1), 0.45, 0.8)) for k in range(info.width)]
     return series_colors(case_index, info.width)
 
 
@@ -344,12 +323,13 @@ def figure_view(fig: Figure, cases: Mapping[str, CaseLayout], order: Sequence[st
             else:
                 colors = series_colors(ci, info.width, start=next_color)
                 next_color += info.width
-            path = case_path(case)
+            path = signal_path(case, info)
             if path not in contents:
                 contents.append(path)
-            overrides.setdefault(path, []).append(
-                series_visualizer(case, info, colors, None if all(visible) else visible)
-            )
+            if not all(visible) or colors != default_colors(ci, info):  # else: the entity's own
+                overrides.setdefault(path, []).append(
+                    series_visualizer(case, info, colors, None if all(visible) else visible)
+                )
         if fig.limits and layout.limits not in shown_limits:
             shown_limits.append(layout.limits)
             contents.append(limits_path(case))
@@ -364,11 +344,11 @@ def figure_view(fig: Figure, cases: Mapping[str, CaseLayout], order: Sequence[st
 
 
 def case_view(case: str) -> rrb.TimeSeriesView:
-    """Every signal of a case in one plot (Rerun's own struct plotting, no mappings)."""
+    """Every signal of a case in one plot (the entities' own names and colours)."""
     return rrb.TimeSeriesView(
-        name=f"{case}: every signal (legend: case.block.signal[component]; click to show/hide)",
+        name=f"{case}: every signal (click a legend entry to show/hide it)",
         origin=case_path(case),
-        contents="$origin",
+        contents="$origin/**",
         plot_legend=rrb.PlotLegend(corner=rrb.Corner2D.RightTop, visible=True),
         axis_x=rrb.TimeAxis(link=rrb.components.LinkAxis.LinkToGlobal),
     )
@@ -379,22 +359,13 @@ def weights_view(case: str, case_index: int, layout: CaseLayout, block: str) -> 
     infos = [s for s in layout.signals if s.block == block and s.entity in ("weight_norm", "weights")]
     if not infos:
         return None
-    path = case_path(case)
-    visualizers = []
-    for info in infos:
-        if info.entity == "weight_norm":  # the norm: black, on top of the weights
-            colors = [(0, 0, 0)] * info.width
-        else:  # the weights: spread over the whole hue circle so neighbours differ
-            colors = [_rgb(colorsys.hls_to_rgb(0.8 * k / max(info.width - 1, 1), 0.45, 0.8))
-                      for k in range(info.width)]
-        visualizers.append(series_visualizer(case, info, colors))
+    contents = [signal_path(case, info) for info in infos]  # drawn in their own colours
     width = sum(i.width for i in infos)
     label = "NN_F" if block == "fast_nn" else "NN"
     return rrb.TimeSeriesView(
         name=f"{case}: {label} weights, norm ||W||_F and each weight W",
         origin="/",
-        contents=[path],
-        overrides={path: visualizers},
+        contents=contents,
         plot_legend=rrb.PlotLegend(corner=rrb.Corner2D.RightTop, visible=width <= 24),
         axis_x=rrb.TimeAxis(link=rrb.components.LinkAxis.LinkToGlobal),
     )

@@ -1,13 +1,13 @@
 """Read a satexp ``.rrd`` back: signals, series names, properties, blueprint views.
 
-Uses :class:`rerun.chunk.RrdReader` of rerun-sdk 0.41 (``rerun.dataframe`` no
-longer exists in 0.41): every chunk of the recording store is turned into an
-Arrow record batch and collected per entity.  The case entities ``/<case>``
-(struct component ``Signals:<case>``, see :mod:`satexp.recording.blueprint`) are split
-back into one :class:`EntityData` per signal, keyed by the signal's address
-``/<case>/<block>/<entity>``; plain :class:`rerun.Scalars` entities (the
-actuator limits) are returned as they are.  Used by the tests and by
-``satexp show``.
+Uses Rerun's public chunk reader, :class:`rerun.chunk.RrdReader` of
+rerun-sdk 0.41, and knows nothing of the layout beyond the entity paths:
+every entity with :class:`rerun.Scalars` (``Scalars:scalars``) on the
+``sim_time`` timeline is one :class:`EntityData`, keyed by its path
+``/<case>/<block>/<entity>`` (or ``/<label>/<case>/...`` in a comparison),
+with the series names of its static :class:`rerun.SeriesLines`.  The catalogue
+name of each signal comes from the ``layout`` recording property.  Used by the
+tests and by ``satexp show``.
 
 Example
 -------
@@ -47,25 +47,19 @@ class EntityData:
     Attributes
     ----------
     path : str
-        Address, e.g. ``"/nn/tracking/e"`` (block entity + field) or
-        ``"/nn/actuator/limits"`` (a plain entity).
+        Entity path, e.g. ``"/nn/tracking/e"`` or ``"/nn/actuator/limits"``.
     t_ns : ndarray of int64, shape (n,)
         ``sim_time`` values [ns].
     values : ndarray of float64, shape (n, width)
         The scalars, one row per sample.
     names : list of str
-        Component labels (from the case's ``layout`` property) or the series
-        names logged with a plain entity; empty if none.
+        Series names of the entity's ``SeriesLines`` (``"nn: e1 [rad]"``); empty if none.
     timelines : list of str
         Timelines the data is on.
-    entity : str
-        The entity the data is stored on (``"/nn"``).
-    component : str
-        Its component (``"Signals:nn"``, ``"Scalars:scalars"``).
-    field : str
-        The struct field (``"tracking.e"``); empty for a plain entity.
     signal : str
         Catalogue name of the signal (``"nn_out"`` for ``/nn/nn/output``); empty if unknown.
+    labels : list of str
+        Component labels of the catalogue (``["e1", "e2"]``); empty if unknown.
     """
 
     path: str
@@ -73,10 +67,8 @@ class EntityData:
     values: np.ndarray
     names: list[str] = field(default_factory=list)
     timelines: list[str] = field(default_factory=list)
-    entity: str = ""
-    component: str = ""
-    field: str = ""
     signal: str = ""
+    labels: list[str] = field(default_factory=list)
 
     @property
     def t(self) -> np.ndarray:
@@ -140,11 +132,11 @@ class RrdContents:
         return self.texts.get(SUMMARY_PATH, "")
 
     def cases(self) -> list[str]:
-        """Case names (first path part of the scalar entities), in path order."""
+        """Case names (every path part before ``<block>/<entity>``), in path order."""
         seen: list[str] = []
         for p in self.entities:
-            c = p.strip("/").split("/")[0]
-            if c not in seen:
+            c = "/".join(p.strip("/").split("/")[:-2])
+            if c and c not in seen:
                 seen.append(c)
         return seen
 
@@ -213,38 +205,6 @@ def _list_values(col: pa.Array, path: str) -> np.ndarray:
     return np.asarray(flat, dtype=np.float64).reshape(n, w)
 
 
-def _struct_fields(col: pa.Array, where: str) -> dict[str, np.ndarray]:
-    """A ``list<struct<...>>`` column, one struct per row -> dotted leaf path -> (n, w) float64.
-
-    Nested structs are walked (``tracking.e``); a leaf is a float64 field
-    (width 1), a fixed-size or variable list of float64.
-    """
-    if isinstance(col, pa.ChunkedArray):
-        col = col.combine_chunks()
-    n = len(col)
-    lens = np.diff(col.offsets.to_numpy())
-    if col.null_count or (n and not np.all(lens == 1)):
-        raise RrdReadError(f"{where}: expected exactly one struct per row")
-    out: dict[str, np.ndarray] = {}
-
-    def walk(arr: pa.Array, prefix: str) -> None:
-        if pa.types.is_struct(arr.type):
-            for i in range(arr.type.num_fields):
-                name = arr.type.field(i).name
-                walk(arr.field(i), f"{prefix}.{name}" if prefix else name)
-        elif pa.types.is_fixed_size_list(arr.type):
-            w = arr.type.list_size
-            flat = arr.flatten().to_numpy(zero_copy_only=False)
-            out[prefix] = np.asarray(flat, dtype=np.float64).reshape(n, w)
-        elif pa.types.is_list(arr.type):
-            out[prefix] = _list_values(arr, f"{where}.{prefix}")
-        else:
-            out[prefix] = np.asarray(arr.to_numpy(zero_copy_only=False), dtype=np.float64).reshape(n, 1)
-
-    walk(col.flatten(), "")
-    return out
-
-
 def _read_static(out: RrdContents, ep: str, batch: pa.RecordBatch, names: dict[str, list[str]]) -> None:
     """Properties, recording name, series names and text documents (static chunks)."""
     cols = batch.schema.names
@@ -302,8 +262,7 @@ def read_rrd(path: Path) -> RrdContents:
     store = recs[0]
     out = RrdContents(application_id=store.application_id, recording_id=store.recording_id)
 
-    # (entity, component, field) -> [(t_ns, values)]
-    pieces: dict[tuple[str, str, str], list[tuple[np.ndarray, np.ndarray]]] = {}
+    pieces: dict[str, list[tuple[np.ndarray, np.ndarray]]] = {}
     timelines: dict[str, set[str]] = {}
     names: dict[str, list[str]] = {}
     for chunk in reader.stream(store=store):
@@ -313,45 +272,34 @@ def read_rrd(path: Path) -> RrdContents:
         if chunk.is_static:
             _read_static(out, ep, batch, names)
             continue
+        if _SCALARS not in cols:
+            continue
         tls = list(chunk.timeline_names)
-        for f in batch.schema:
-            kind = (f.metadata or {}).get(b"rerun:kind")
-            if kind != b"data" or not pa.types.is_list(f.type):
-                continue
-            item = f.type.value_type
-            if not (pa.types.is_struct(item) or pa.types.is_floating(item)):
-                continue
-            if TIMELINE not in cols:
-                raise RrdReadError(f"{ep}: data not on the {TIMELINE!r} timeline (found {tls})")
-            timelines.setdefault(ep, set()).update(tls)
-            t_ns = batch.column(TIMELINE).cast(pa.int64()).to_numpy()
-            col = batch.column(f.name)
-            if pa.types.is_struct(item):
-                for fname, vals in _struct_fields(col, f"{ep} {f.name}").items():
-                    pieces.setdefault((ep, f.name, fname), []).append((t_ns, vals))
-            else:
-                pieces.setdefault((ep, f.name, ""), []).append((t_ns, _list_values(col, ep)))
+        if TIMELINE not in cols:
+            raise RrdReadError(f"{ep}: data not on the {TIMELINE!r} timeline (found {tls})")
+        timelines.setdefault(ep, set()).update(tls)
+        t_ns = batch.column(TIMELINE).cast(pa.int64()).to_numpy()
+        pieces.setdefault(ep, []).append((t_ns, _list_values(batch.column(_SCALARS), ep)))
 
-    where: dict[tuple[str, str], tuple[str, list[str]]] = {}
+    where: dict[str, tuple[str, list[str]]] = {}
     for group, fields in out.properties.items():
         if not group.startswith("case."):
             continue
         for sname, d in _layout(fields).items():
             try:
-                where[(str(d["entity"]), str(d["field"]))] = (sname, [str(x) for x in d.get("labels", [])])
+                where[str(d["path"])] = (sname, [str(x) for x in d.get("labels", [])])
             except (TypeError, KeyError):
                 continue
 
-    for (ep, comp, fname), parts in pieces.items():
+    for ep, parts in pieces.items():
         t_ns = np.concatenate([p[0] for p in parts])
         vals = np.concatenate([p[1] for p in parts], axis=0)
         if len(parts) > 1:
             order = np.argsort(t_ns, kind="stable")
             t_ns, vals = t_ns[order], vals[order]
-        address = f"{ep}/{fname.replace('.', '/')}" if fname else ep
-        sname, labels = where.get((ep, fname), ("", names.get(ep, []) if not fname else []))
-        out.entities[address] = EntityData(address, t_ns, vals, labels, sorted(timelines.get(ep, ())),
-                                           entity=ep, component=comp, field=fname, signal=sname)
+        sname, labels = where.get(ep, ("", []))
+        out.entities[ep] = EntityData(ep, t_ns, vals, names.get(ep, []), sorted(timelines.get(ep, ())),
+                                      signal=sname, labels=labels)
 
     bps = reader.blueprints()
     if bps:

@@ -6,12 +6,13 @@ Layout of the recording (rerun-sdk 0.41; details in :mod:`satexp.recording.bluep
   ``"<experiment> · <run id>"``;
 * timeline ``sim_time`` (a duration timeline: simulated time, stored as
   integer nanoseconds, ``round(t * 1e9)``);
-* every signal of :func:`satexp.core.signals.catalogue` of every case, sent
-  column-wise with ``rr.send_columns`` (never row by row) into the entity
-  ``/<case>`` as the field ``.<block>.<entity>`` of the struct component
-  ``Signals:<case>`` (float64, bit-exact; a vector signal is one field holding
-  all its components): field ``.tracking.e`` of ``/nn`` is the catalogue's
-  ``/nn/tracking/e``;
+* one entity per signal, ``/<case>/<block>/<entity>`` (the address of
+  :func:`satexp.core.signals.catalogue`: ``/nn/tracking/e``,
+  ``/pd/actuator/tau``), holding :class:`rerun.Scalars` (float64, bit-exact)
+  sent column-wise with ``rr.send_columns`` (never row by row), in chunks of
+  :data:`CHUNK_ROWS` samples; a vector signal is one entity whose rows are
+  batches of its components, named (with units) by a static
+  :class:`rerun.SeriesLines` (``names=["nn: e1 [rad]", ...]``);
 * ``/<case>/actuator/limits``: the constant saturation limits tau_max, tau_min
   (:class:`rerun.Scalars`, two samples, first and last time: a straight line);
 * ``/summary``: a markdown :class:`rerun.TextDocument` (the caller's text plus
@@ -70,53 +71,6 @@ class _ArrowBatch:
 
     def as_arrow_array(self) -> pa.Array:
         return self._array
-
-
-def _field_array(values: np.ndarray, width: int) -> pa.Array:
-    """A signal as a struct field: float64, or fixed-size list of ``width`` float64.
-
-    Zero-copy for C-contiguous float64 input (the engines' layout).
-    """
-    v = np.ascontiguousarray(values, dtype=np.float64)
-    flat = pa.array(v.reshape(-1))
-    if width == 1:
-        return flat
-    return pa.FixedSizeListArray.from_arrays(flat, width)
-
-
-def case_column(case: str, infos: Sequence[SignalInfo], signals: Mapping[str, np.ndarray], n: int) -> rr.ComponentColumn:
-    """The ``Signals:<case>`` column of a case: one struct row per sample.
-
-    The struct has one field per block, each a struct with one field per
-    signal (see :mod:`satexp.recording.blueprint`); the arrays are not copied.
-
-    Parameters
-    ----------
-    case : str
-    infos : sequence of SignalInfo
-        The case's signals, in catalogue order.
-    signals : mapping of str to ndarray
-        ``SimResult.signals``.
-    n : int
-        Number of samples.
-
-    Returns
-    -------
-    rerun.ComponentColumn
-    """
-    blocks: dict[str, list[SignalInfo]] = {}
-    for s in infos:
-        blocks.setdefault(s.block, []).append(s)
-    block_arrays = []
-    for block_infos in blocks.values():
-        fields = [_field_array(np.asarray(signals[s.name]), s.width) for s in block_infos]
-        block_arrays.append(pa.StructArray.from_arrays(fields, names=[s.entity for s in block_infos]))
-    struct = pa.StructArray.from_arrays(block_arrays, names=list(blocks))
-    return rr.ComponentColumn(
-        rr.ComponentDescriptor(bp.signals_component(case)),
-        _ArrowBatch(struct),
-        offsets=np.arange(n + 1, dtype=np.int32),
-    )
 
 
 def time_ns(t: np.ndarray) -> np.ndarray:
@@ -306,9 +260,9 @@ def summary_markdown(
         "",
         "## Reading this recording",
         "",
-        ("* Each case is one entity, `/<case>`, whose struct component `Signals:<case>` "
-         "mirrors the block diagram: signal `/nn/tracking/e` is field `.tracking.e` of `/nn` "
-         "(likewise `/pd/actuator/tau`, `/nn/nn/weights`); float64 as computed."),
+        ("* One entity per signal, `/<case>/<block>/<signal>` (`/nn/tracking/e`, "
+         "`/pd/actuator/tau`, `/nn/nn/weights`): Rerun `Scalars`, float64 as computed; "
+         "a vector signal is one entity with one series per component."),
         "* Time axis `sim_time` = simulated time [s].",
         ("* Legend entries read `<case>: <component> [unit]`; grey lines are the "
          "actuator limits tau_max / tau_min; black/grey lines are desired trajectories."),
@@ -408,7 +362,7 @@ class RunRecorder:
         self.cases[case] = (p, res)
         self._infos[case] = infos
         self._layouts[case] = _layout(case, p, infos)
-        _send_case(self._rec, case, infos, res)
+        _send_case(self._rec, case, infos, res, len(self.cases) - 1)
         _send_limits(self._rec, case, self._layouts[case].limits, time_ns(res.t))
 
     def finish(self, properties: Mapping[str, Any], summary_md: str) -> None:
@@ -518,35 +472,61 @@ def record_run(
         rec.finish(properties, summary_md)
 
 
-CHUNK_ROWS = 4096
-"""Samples per chunk: the viewer's own compaction size; several chunks per
-case also let Rerun encode one while the next is being built (measured: 25 %
-less time than one chunk per case for flexible_sine)."""
+CHUNK_ROWS = 32768
+"""Samples per chunk of a signal entity.  Every chunk carries its own schema
+and manifest entry (a few kB), so with one entity per signal the chunks are
+large: one per signal and case for every experiment of the text (<= 20 001
+samples); a longer run is split."""
 
 
-def _send_case(rec: rr.RecordingStream, case: str, infos: Sequence[SignalInfo], res: SimResult) -> None:
-    """All signals of one case, column-wise, in chunks of :data:`CHUNK_ROWS` samples."""
+_SCALARS = rr.ComponentDescriptor("Scalars:scalars", archetype="rerun.archetypes.Scalars",
+                                  component_type="rerun.components.Scalar")
+
+
+def _scalars_column(values: np.ndarray) -> rr.ComponentColumn:
+    """An ``(n, w)`` float64 array as the ``Scalars:scalars`` column, one batch of ``w`` per row.
+
+    Built straight from the numpy buffer (no copy for C-contiguous float64
+    input), as ``rr.Scalars.columns(scalars=values)`` would, without its
+    per-call conversion cost.
+    """
+    n, w = values.shape
+    flat = pa.array(np.ascontiguousarray(values, dtype=np.float64).reshape(-1))
+    return rr.ComponentColumn(_SCALARS, _ArrowBatch(flat), offsets=np.arange(0, (n + 1) * w, w, dtype=np.int32))
+
+
+def _send_case(rec: rr.RecordingStream, case: str, infos: Sequence[SignalInfo], res: SimResult,
+               case_index: int) -> None:
+    """Every signal of one case: one entity each, column-wise, :data:`CHUNK_ROWS` samples per chunk."""
     ns = time_ns(res.t)
     n = ns.size
-    for a in range(0, n, CHUNK_ROWS):
-        b = min(a + CHUNK_ROWS, n)
-        part = {s.name: np.asarray(res.signals[s.name])[a:b] for s in infos}
-        rr.send_columns(
-            bp.case_path(case),
-            indexes=[rr.TimeColumn(bp.TIMELINE, duration=ns[a:b].view("timedelta64[ns]"))],
-            columns=[case_column(case, infos, part, b - a)],
-            recording=rec,
-            strict=True,
-        )
+    if n == 0:
+        return
+    times = ns.view("timedelta64[ns]")
+    for s in infos:
+        path = bp.signal_path(case, s)
+        vals = np.asarray(res.signals[s.name]).reshape(n, s.width)
+        rec.log(path, rr.SeriesLines(names=bp.series_names(case, s),
+                                     colors=bp.rgb_array(bp.default_colors(case_index, s)),
+                                     widths=[bp.SIGNAL_WIDTH] * s.width,
+                                     aggregation_policy=bp.AGGREGATION), static=True)
+        for a in range(0, n, CHUNK_ROWS):
+            b = min(a + CHUNK_ROWS, n)
+            rr.send_columns(
+                path,
+                indexes=[rr.TimeColumn(bp.TIMELINE, duration=times[a:b])],
+                columns=[_scalars_column(vals[a:b])],
+                recording=rec,
+                strict=True,
+            )
 
 
 def layout_entry(case: str, info: SignalInfo) -> dict[str, Any]:
     """Where a signal lives in the recording (an entry of property ``case.<case>`` ``layout``)."""
     return {
-        "entity": bp.case_path(case),
-        "component": bp.signals_component(case),
-        "field": f"{info.block}.{info.entity}",
         "path": bp.signal_path(case, info),
+        "component": "Scalars:scalars",
+        "series": bp.series_names(case, info),
         "labels": list(info.labels),
         "unit": info.unit,
         "doc": info.doc,
