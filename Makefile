@@ -30,6 +30,9 @@ $(LIB): $(OBJ)
 build/sx_driver: csrc/tests/sx_driver.c $(LIB)
 	$(CC) $(CSTD) $(CFLAGS) $(FPFLAGS) -Icsrc $< $(LIB) -lm -o $@
 
+# The binding compiles csrc/sx_*.c straight into satexp._sx (as `pip install .`
+# does through setup.py's cffi_modules); it depends on $(LIB) only so that the
+# core is first compiled on its own with the full -Werror set.
 binding: $(LIB)
 	@$(PYTHON) -c "import cffi" 2>/dev/null || $(PYTHON) -m pip install -q --root-user-action=ignore --disable-pip-version-check "cffi>=1.17"
 	SATEXP_CFLAGS="$(CSTD) $(CFLAGS) $(FPFLAGS)" $(PYTHON) src/satexp/_build_ffi.py
