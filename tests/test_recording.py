@@ -415,3 +415,163 @@ def test_case_colour_families_are_disjoint():
         for j in range(i):
             assert not fams[i] & fams[j], (i, j)
     assert len(set(bp.series_colors(1, 84))) == 84  # 82 two-link weights + norm still distinct
+
+
+# ---------------------------------------------------------------- live viewing
+def _free_port() -> int:
+    import socket
+
+    with socket.socket() as s:
+        s.bind(("127.0.0.1", 0))
+        return int(s.getsockname()[1])
+
+
+class _FakeViewer:
+    """A headless Rerun gRPC endpoint on 127.0.0.1 that saves what it receives (no viewer window)."""
+
+    def __init__(self, port: int, out: Path) -> None:
+        import shutil
+        import socket
+        import time
+
+        exe = shutil.which("rerun") or pytest.fail("the rerun binary of rerun-sdk is not on PATH")
+        self.out = out
+        self.proc = subprocess.Popen([exe, "--port", str(port), "--bind", "127.0.0.1", "--save", str(out)],
+                                     stdout=subprocess.DEVNULL, stderr=subprocess.DEVNULL,
+                                     env={**os.environ, "RERUN_ANALYTICS": "off"})
+        for _ in range(200):
+            try:
+                socket.create_connection(("127.0.0.1", port), timeout=0.1).close()
+                return
+            except OSError:
+                time.sleep(0.05)
+        self.stop()
+        pytest.fail(f"fake viewer did not listen on {port}")
+
+    def stop(self) -> None:
+        import signal
+
+        if self.proc.poll() is None:
+            self.proc.send_signal(signal.SIGINT)
+            try:
+                self.proc.wait(timeout=20)
+            except subprocess.TimeoutExpired:
+                self.proc.kill()
+                self.proc.wait()
+
+
+def _received(path: Path) -> dict[str, np.ndarray]:
+    """Scalars per entity in a received stream (Rerun's public chunk reader)."""
+    import warnings
+
+    from rerun.chunk import RrdReader
+
+    out: dict[str, list] = {}
+    with warnings.catch_warnings():
+        warnings.simplefilter("ignore")  # a streamed .rrd has no footer
+        for chunk in RrdReader(path).stream():
+            b = chunk.to_record_batch()
+            if not chunk.is_static and "Scalars:scalars" in b.schema.names:
+                out.setdefault(chunk.entity_path, []).extend(b.column("Scalars:scalars").to_pylist())
+    return {k: np.array(v, dtype=np.float64) for k, v in out.items()}
+
+
+def _assert_stream_matches_file(received: Path, rrd_file: Path) -> None:
+    got = _received(received)
+    want = read_rrd(rrd_file)
+    assert want.entities and set(want.entities) <= set(got)
+    for path, e in want.entities.items():
+        assert got[path].tobytes() == e.values.tobytes(), path
+
+
+def test_run_connect_streams_to_a_viewer_and_writes_the_file(tmp_path):
+    from satexp import cli
+
+    _engine_or_skip()
+    port = _free_port()
+    fake = _FakeViewer(port, tmp_path / "received.rrd")
+    try:
+        rc = cli.main(["run", "pendulum", "--set", "t_final=1", "--connect", f"rerun+http://127.0.0.1:{port}/proxy",
+                       "--runs-dir", str(tmp_path / "runs")])
+    finally:
+        fake.stop()
+    assert rc == 0
+    (rrd_file,) = (tmp_path / "runs").glob("*/*.rrd")
+    _assert_stream_matches_file(tmp_path / "received.rrd", rrd_file)
+
+
+def test_run_spawn_starts_or_reuses_the_viewer_and_streams(tmp_path, monkeypatch):
+    import satexp.recording.record as record_mod
+    from satexp import cli
+
+    _engine_or_skip()
+    port = _free_port()
+    spawned: list[int] = []
+    fakes: list[_FakeViewer] = []
+
+    def fake_spawn(*, port: int, connect: bool, **_: object) -> None:
+        assert connect is False  # the recording stream itself gets the sinks
+        spawned.append(port)
+        fakes.append(_FakeViewer(port, tmp_path / "received.rrd"))
+
+    monkeypatch.setattr(record_mod, "VIEWER_PORT", port)
+    monkeypatch.setattr(record_mod.rr, "spawn", fake_spawn)
+    try:
+        rc = cli.main(["run", "pendulum", "--set", "t_final=1", "--spawn", "--runs-dir", str(tmp_path / "runs")])
+    finally:
+        for f in fakes:
+            f.stop()
+    assert rc == 0 and spawned == [port]
+    (rrd_file,) = (tmp_path / "runs").glob("*/*.rrd")
+    _assert_stream_matches_file(tmp_path / "received.rrd", rrd_file)
+
+
+def test_connect_to_nothing_is_a_one_line_error(tmp_path, capsys):
+    from satexp import cli
+
+    port = _free_port()
+    assert cli.main(["run", "pendulum", "--connect", f"rerun+http://127.0.0.1:{port}/proxy",
+                     "--runs-dir", str(tmp_path)]) == 2
+    err = capsys.readouterr().err
+    assert err.startswith("satexp: error: no Rerun viewer at") and err.count("\n") == 1
+    assert cli.main(["run", "pendulum", "--connect", "http://x", "--runs-dir", str(tmp_path)]) == 2
+    assert "bad viewer URL" in capsys.readouterr().err
+    assert cli.main(["run", "pendulum", "--spawn", "--no-record", "--runs-dir", str(tmp_path)]) == 2
+    assert "cannot be used with --no-record" in capsys.readouterr().err
+    assert not list(tmp_path.glob("*/spec.json"))  # nothing was run
+
+
+# ---------------------------------------------------------------- comparison
+def test_view_two_seeds_overlaid_in_one_recording(tmp_path, capsys):
+    from satexp import cli
+    from satexp.runs.store import load_results
+
+    _engine_or_skip()
+    rd = ["--runs-dir", str(tmp_path / "runs")]
+    for seed in ("1", "2"):
+        assert cli.main(["run", "pendulum", "--seed", seed, "--set", "t_final=1", "--no-record", *rd]) == 0
+    dirs = sorted((tmp_path / "runs").glob("pendulum-s*"))
+    out = tmp_path / "cmp.rrd"
+    capsys.readouterr()
+    assert cli.main(["view", str(dirs[0]), str(dirs[1]), "--save", str(out), *rd]) == 0
+    assert "seed_1 = " in capsys.readouterr().out
+    rrd = read_rrd(out)
+    assert rrd.application_id == "satexp"
+    spec = load_experiment("pendulum")
+    for label, d in zip(("seed_1", "seed_2"), dirs):
+        for case, (p, res) in load_results(d)[1].items():
+            for s in catalogue(p):
+                e = rrd.entities[f"/{label}/{case}/{s.block}/{s.entity}"]
+                a = np.asarray(res.signals[s.name], dtype=np.float64).reshape(e.values.shape)
+                assert e.values.tobytes() == a.tobytes()
+                np.testing.assert_array_equal(e.t_ns, time_ns(res.t))
+                assert e.names[0].startswith(f"{label}/{case}: ")
+    # one view per figure, each overlaying the figure's cases of both runs
+    figs = [v for v in rrd.views if v.kind == "TimeSeries" and v.name.endswith("[seed_1 vs seed_2]")]
+    assert len(figs) == len(spec.figures)
+    for f, v in zip(spec.figures, figs):
+        assert v.name.startswith(f.title)
+        for label in ("seed_1", "seed_2"):
+            for c in f.cases:
+                assert any(x.startswith(f"/{label}/{c}/") for x in v.contents), (v.name, v.contents)
+    assert cli.main(["view", str(dirs[0]), str(dirs[0]), *rd]) == 2

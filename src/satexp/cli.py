@@ -143,8 +143,50 @@ def _case_line(case: str, m: dict[str, Any], status: str) -> str:
     return f"  {case:<12} {vals}{extra}"
 
 
+def _import_rerun_in_background() -> None:
+    """Start importing rerun on a thread (about 0.4 s of a recorded run).
+
+    The C engine releases the GIL while it computes, so the import overlaps
+    with the simulation instead of following it.  Only third-party modules are
+    imported there (no satexp module, so no import-lock interplay with the
+    main thread); a failure is left for the recorder to report.
+    """
+    import threading
+
+    def _work() -> None:
+        try:
+            import rerun  # noqa: F401
+            import rerun.blueprint  # noqa: F401
+        except Exception:  # pragma: no cover - reported by the recorder itself
+            pass
+
+    threading.Thread(target=_work, name="satexp-import-rerun", daemon=True).start()
+
+
+def _live_urls(args: argparse.Namespace) -> list[str]:
+    """Viewer URLs of ``--spawn`` / ``--connect`` (spawning the viewer); one-line errors."""
+    urls: list[str] = []
+    if not (args.spawn or args.connect):
+        return urls
+    if args.no_record:
+        raise SatexpError("--spawn/--connect stream the recording; they cannot be used with --no-record")
+    from .recording import RecordingError, check_url, spawn_viewer
+
+    try:
+        if args.spawn:
+            urls.append(spawn_viewer())
+        urls += [check_url(u) for u in args.connect or []]
+    except RecordingError as e:
+        raise SatexpError(str(e)) from None
+    return urls
+
+
 def cmd_run(args: argparse.Namespace) -> int:
     """``satexp run``: run every (or the chosen) case of an experiment, one run per seed."""
+    import contextlib
+
+    if not args.no_record:
+        _import_rerun_in_background()
     from . import runs
     from .experiments import load_experiment
     from .experiments.spec import parse_override
@@ -159,27 +201,36 @@ def cmd_run(args: argparse.Namespace) -> int:
         seeds = [spec.meta.seed]
     req0 = runs.make_request(spec, seeds[0], args.engine, args.case or None, args.set, overrides)
     runs_dir = Path(args.runs_dir)
+    urls = _live_urls(args)
+    stream: contextlib.AbstractContextManager[Any] = contextlib.nullcontext()
+    if urls:
+        from .recording import live
+
+        stream = live(urls)
+        print(f"streaming to {', '.join(urls)}", file=sys.stderr)
     prog = _Progress(len(seeds) * len(req0.cases), eager=args.engine == "python" or len(seeds) > 1)
     worst = EXIT_OK
     try:
-        for seed in seeds:
-            req = dataclasses.replace(req0, seed=seed)
-            prefix = f"{req.experiment} seed {seed}: " if len(seeds) > 1 else f"{req.experiment}: "
-            s = runs.run(req, runs_dir, record=not args.no_record, argv=["satexp", *args.argv],
-                           on_case=functools.partial(prog.on_case, prefix=prefix))
-            if len(seeds) == 1:
-                prog.close()
-            label = {"ok": "ok", "diverged": "DIVERGED", "interrupted": "INTERRUPTED"}.get(s.status, s.status.upper())
-            print(f"{req.experiment} seed {seed} (engine {req.engine}): {label} -> {s.run_dir}  ({s.wall_s:.2f} s)")
-            if s.message:
-                print(f"  {s.message}")
-            if len(seeds) == 1:
-                for c, d in s.metrics.get("cases", {}).items():
-                    print(_case_line(c, d.get("metrics", {}), d.get("status", "ok")))
-            if s.status == "interrupted":
-                return EXIT_INTERRUPTED
-            if s.status != "ok":
-                worst = EXIT_FAILED
+        with stream:
+            for seed in seeds:
+                req = dataclasses.replace(req0, seed=seed)
+                prefix = f"{req.experiment} seed {seed}: " if len(seeds) > 1 else f"{req.experiment}: "
+                s = runs.run(req, runs_dir, record=not args.no_record, argv=["satexp", *args.argv],
+                             on_case=functools.partial(prog.on_case, prefix=prefix))
+                if len(seeds) == 1:
+                    prog.close()
+                label = {"ok": "ok", "diverged": "DIVERGED", "interrupted": "INTERRUPTED"}.get(s.status,
+                                                                                               s.status.upper())
+                print(f"{req.experiment} seed {seed} (engine {req.engine}): {label} -> {s.run_dir}  ({s.wall_s:.2f} s)")
+                if s.message:
+                    print(f"  {s.message}")
+                if len(seeds) == 1:
+                    for c, d in s.metrics.get("cases", {}).items():
+                        print(_case_line(c, d.get("metrics", {}), d.get("status", "ok")))
+                if s.status == "interrupted":
+                    return EXIT_INTERRUPTED
+                if s.status != "ok":
+                    worst = EXIT_FAILED
     finally:
         prog.close()
     return worst
@@ -426,21 +477,70 @@ def cmd_rerun(args: argparse.Namespace) -> int:
     return EXIT_FAILED
 
 
+def _labels(dirs: list[Path], specs: list[dict[str, Any]]) -> list[str]:
+    """Short distinct labels of runs to compare: ``seed_<n>`` if the seeds differ, else the run ids."""
+    from .recording.record import comparison_label
+
+    seeds = [str(s.get("seed")) for s in specs]
+    if len(set(seeds)) == len(seeds):
+        labels = [comparison_label(f"seed_{x}") for x in seeds]
+    else:
+        labels = [comparison_label(d.name) for d in dirs]
+    if len(set(labels)) != len(labels):
+        labels = [f"{lab}_{i + 1}" for i, lab in enumerate(labels)]
+    return labels
+
+
+def _comparison(args: argparse.Namespace, dirs: list[Path]) -> Path:
+    """Write the overlay recording of several runs (their stored signals, re-recorded under a label each)."""
+    from .runs.store import SPEC_FILE, load_results, read_json
+
+    specs = [read_json(d / SPEC_FILE) for d in dirs]
+    exps = sorted({str(s.get("experiment")) for s in specs})
+    if len(exps) > 1:
+        raise SatexpError(f"view compares runs of one experiment; these are of {', '.join(exps)}")
+    labels = _labels(dirs, specs)
+    loaded = [load_results(d) for d in dirs]
+    from .recording.record import RecordingError, record_comparison
+
+    out = Path(args.save) if args.save else Path(args.runs_dir) / "comparisons" / f"{exps[0]}-{'-'.join(labels)}.rrd"
+    rows = [f"| {lab} | `{d.name}` | {s.get('seed')} | {' '.join(s.get('sets') or []) or '-'} |"
+            for lab, d, s in zip(labels, dirs, specs)]
+    md = "\n".join([f"# {exps[0]}: {len(dirs)} runs overlaid", "", "| label | run | seed | overrides |",
+                    "|---|---|---|---|", *rows])
+    try:
+        record_comparison(out, exps[0], [(lab, cases) for lab, (_, cases) in zip(labels, loaded)],
+                          loaded[0][0].figures, md)
+    except RecordingError as e:
+        raise SatexpError(str(e)) from None
+    print(f"wrote {out}: {', '.join(f'{lab} = {d.name}' for lab, d in zip(labels, dirs))}")
+    return out
+
+
 def cmd_view(args: argparse.Namespace) -> int:
-    """``satexp view``: open the run's recording (writing it from signals.npz if absent)."""
-    from .runs.store import load_results, record_to
+    """``satexp view``: open a run's recording (writing it from signals.npz if absent), or several runs overlaid."""
+    dirs = [_run_dir(args, r) for r in args.runs]
+    if len(set(dirs)) != len(dirs):
+        raise SatexpError("the same run is named twice")
+    if len(dirs) > 1:
+        rrd = _comparison(args, dirs)
+    else:
+        from .runs.store import load_results, record_to
 
-    d = _run_dir(args, args.run)
-    rrd = d / f"{d.name}.rrd"
-    if not rrd.is_file():
-        req, cases = load_results(d)
-        from .core.weights import weights_for
-        from .runs.compute import CaseOutput, RunOutput
+        d = dirs[0]
+        rrd = d / f"{d.name}.rrd"
+        if not rrd.is_file() or args.save:
+            req, cases = load_results(d)
+            from .core.weights import weights_for
+            from .runs.compute import CaseOutput, RunOutput
 
-        out = RunOutput({c: CaseOutput(c, p, weights_for(p, req.seed), r, {}) for c, (p, r) in cases.items()},
-                        "ok", "")
-        record_to(rrd, d.name, req, out)
-        print(f"wrote {rrd} from {d / 'signals.npz'}")
+            out = RunOutput({c: CaseOutput(c, p, weights_for(p, req.seed), r, {}) for c, (p, r) in cases.items()},
+                            "ok", "")
+            rrd = Path(args.save) if args.save else rrd
+            record_to(rrd, d.name, req, out)
+            print(f"wrote {rrd} from {d / 'signals.npz'}")
+    if args.save:
+        return EXIT_OK
     from .recording import view
 
     try:
@@ -498,7 +598,9 @@ def build_parser() -> argparse.ArgumentParser:
                               "  satexp run twolink --seeds 0:10 --no-record   # seeds 0..9, ten runs\n"
                               "  satexp run pendulum --set nn.S=10 --set t_final=5\n"
                               "  satexp run pendulum --set case.nn.nn.S=10     # one case only\n"
-                              "  satexp run pendulum --set 'Kv=[12]' --engine python\n\n"
+                              "  satexp run pendulum --set 'Kv=[12]' --engine python\n"
+                              "  satexp run flexible_sine --spawn             # watch it in a viewer too\n"
+                              "  satexp run twolink --connect rerun+http://10.0.0.5:9876/proxy\n\n"
                               "--set values are TOML values (numbers, true/false, [lists], \"strings\"; "
                               "a bare word is a string).\nexit status: 0 ok, 1 diverged or failed, "
                               "2 bad arguments, 130 interrupted.")
@@ -513,6 +615,10 @@ def build_parser() -> argparse.ArgumentParser:
     p.add_argument("--set", action="append", metavar="KEY=VALUE",
                    help="override a parameter of every case (nn.S=10), or of one (case.nn.nn.S=10)")
     p.add_argument("--no-record", action="store_true", help="do not write the .rrd recording")
+    p.add_argument("--spawn", action="store_true",
+                   help="also stream the recording to a native Rerun viewer (started, or reused, on port 9876)")
+    p.add_argument("--connect", action="append", metavar="URL",
+                   help="also stream the recording to the viewer at URL (rerun+http://HOST:PORT/proxy, or a port)")
     _runs_dir_arg(p)
     p.set_defaults(func=cmd_run)
 
@@ -548,10 +654,18 @@ def build_parser() -> argparse.ArgumentParser:
     _runs_dir_arg(p)
     p.set_defaults(func=cmd_rerun)
 
-    p = sub.add_parser("view", help="open a run's recording in the Rerun viewer", formatter_class=fmt,
-                       epilog="examples:\n  satexp view latest\n  satexp view latest --web")
-    p.add_argument("run", help="run id, unique prefix, 'latest', or a run directory")
+    p = sub.add_parser("view", help="open a run's recording in the Rerun viewer (several runs: overlaid)",
+                       formatter_class=fmt,
+                       description="Open a run's recording. Given several runs of one experiment (two seeds, two "
+                                   "gains...), their stored signals are recorded again into one recording, each "
+                                   "run under /<label>/<case>/..., and opened with the experiment's figures "
+                                   "overlaying every run (RUNS_DIR/comparisons/<experiment>-<labels>.rrd).",
+                       epilog="examples:\n  satexp view latest\n  satexp view latest --web\n"
+                              "  satexp view pendulum-s0 pendulum-s1      # two seeds, overlaid\n"
+                              "  satexp view RUN_A RUN_B --save cmp.rrd   # write only")
+    p.add_argument("runs", nargs="+", metavar="RUN", help="run id, unique prefix, 'latest', or a run directory")
     p.add_argument("--web", action="store_true", help="web viewer in the browser instead of the native one")
+    p.add_argument("--save", metavar="FILE", help="write the recording to FILE and do not open a viewer")
     _runs_dir_arg(p)
     p.set_defaults(func=cmd_view)
 

@@ -19,7 +19,8 @@ from typing import Any
 
 _FROM_RECORD = (
     "APPLICATION_ID", "CHUNK_ROWS", "RecordingError", "RunRecorder", "layout_entry",
-    "record_run", "summary_markdown", "time_ns", "view", "viewer_command",
+    "record_run", "summary_markdown", "time_ns", "view", "viewer_command", "live", "spawn_viewer",
+    "check_url", "grpc_url", "record_comparison",
 )
 
 __all__ = list(_FROM_RECORD)

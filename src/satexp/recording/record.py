@@ -31,14 +31,17 @@ Nothing else in satexp imports this module (nor rerun) unless a run records.
 
 from __future__ import annotations
 
+import contextlib
 import json
 import math
 import os
 import re
 import shutil
+import socket
 import subprocess
 import sys
-from collections.abc import Mapping, Sequence
+import urllib.parse
+from collections.abc import Iterator, Mapping, Sequence
 from pathlib import Path
 from types import TracebackType
 from typing import Any, Self
@@ -344,7 +347,11 @@ class RunRecorder:
         if not rr.is_enabled(self._rec):
             raise RecordingError("rerun logging is disabled (is RERUN=off set?); cannot write a recording")
         self.path.parent.mkdir(parents=True, exist_ok=True)
-        self._rec.save(self._tmp)
+        self.live_urls = list(_LIVE_URLS)
+        if self.live_urls:  # the file and, as it is written, every live viewer
+            self._rec.set_sinks(rr.FileSink(self._tmp), *[rr.GrpcSink(u) for u in self.live_urls])
+        else:
+            self._rec.save(self._tmp)
 
     def add_case(self, case: str, p: Params, res: SimResult) -> None:
         """Send every signal of one case (column-wise; encoding continues in the background).
@@ -472,6 +479,105 @@ def record_run(
         rec.finish(properties, summary_md)
 
 
+def comparison_label(text: str) -> str:
+    """A run label usable as the first entity-path part (``seed 3`` -> ``seed_3``)."""
+    out = re.sub(r"[^A-Za-z0-9_.\-]", "_", text).strip(".") or "run"
+    return out if _CASE_RE.match(out) else f"r{out}"
+
+
+def record_comparison(
+    path: Path,
+    experiment: str,
+    runs: Sequence[tuple[str, Mapping[str, tuple[Params, SimResult]]]],
+    figures: Sequence[Figure],
+    summary_md: str = "",
+    recording_id: str | None = None,
+) -> None:
+    """Several runs of one experiment overlaid in one recording, with the experiment's blueprint.
+
+    Each run's signals are recorded again under its label,
+    ``/<label>/<case>/<block>/<signal>``, into one recording (one file, one
+    viewer window); every figure view overlays the figure's cases of every
+    run, each run/case in its own colour family, legends ``"<label>/<case>: ..."``.
+
+    Parameters
+    ----------
+    path : Path
+        Output file (written as ``<path>.part``, then renamed).
+    experiment : str
+        The experiment the runs share (names the figures tab).
+    runs : sequence of (label, cases)
+        ``cases`` as for :func:`record_run`; labels must be distinct path parts
+        (see :func:`comparison_label`).
+    figures : sequence of Figure
+        The experiment's figures; a figure's case missing from a run is left
+        out for that run.
+    summary_md : str
+        Markdown at the top of the summary panel.
+    recording_id : str, optional
+        Default: ``compare-<label>-<label>...``.
+
+    Raises
+    ------
+    RecordingError
+        Fewer than one run, duplicate or bad labels, or bad cases.
+    """
+    if not runs:
+        raise RecordingError("nothing to compare: no runs")
+    labels = [lab for lab, _ in runs]
+    if len(set(labels)) != len(labels):
+        raise RecordingError(f"run labels must differ (got {', '.join(labels)})")
+    checked: list[tuple[str, str, Params, SimResult, list[SignalInfo]]] = []
+    for label, cases in runs:
+        if not _CASE_RE.match(label):
+            raise RecordingError(f"run label {label!r} cannot be an entity path part")
+        for case, (p, res) in cases.items():
+            checked.append((label, case, p, res, _check_case(case, p, res)))
+    if not checked:
+        raise RecordingError("nothing to compare: the runs have no cases")
+    layouts = {f"{lab}/{case}": _layout(f"{lab}/{case}", p, infos) for lab, case, p, _, infos in checked}
+    figs = []
+    for f in figures:
+        keys = [f"{lab}/{c}" for lab in labels for c in f.cases if f"{lab}/{c}" in layouts]
+        if keys:
+            figs.append(Figure(f.id, f"{f.title} [{' vs '.join(labels)}]", keys, list(f.signals),
+                               list(f.components), f.limits))
+    try:
+        blueprint = bp.build_blueprint(f"{experiment}: {' vs '.join(labels)}", layouts, figs)
+    except bp.BlueprintError as exc:
+        raise RecordingError(str(exc)) from None
+    path = Path(path)
+    tmp = path.with_name(path.name + ".part")
+    rid = recording_id or "compare-" + "-".join(labels)
+    rec = rr.RecordingStream(APPLICATION_ID, recording_id=rid)
+    if not rr.is_enabled(rec):
+        raise RecordingError("rerun logging is disabled (is RERUN=off set?); cannot write a recording")
+    path.parent.mkdir(parents=True, exist_ok=True)
+    rec.save(tmp)
+    try:
+        for i, (lab, case, p, res, infos) in enumerate(checked):
+            key = f"{lab}/{case}"
+            _send_case(rec, key, infos, res, i)
+            _send_limits(rec, key, layouts[key].limits, time_ns(res.t))
+        rec.send_recording_name(f"{experiment} · {' vs '.join(labels)}")
+        _send_group(rec, "satexp", {"experiment": experiment, "comparison": ",".join(labels),
+                                    "cases": ",".join(layouts)})
+        lines = [summary_md.strip() or f"# {experiment}: {' vs '.join(labels)}", "",
+                 "Runs overlaid: each run's signals are under `/<label>/<case>/<block>/<signal>`.", "",
+                 "| label / case | samples | status |", "|---|---|---|"]
+        lines += [f"| {lab}/{case} | {res.n} | {_fmt(res.status)} |" for lab, case, _, res, _ in checked]
+        rec.log(bp.SUMMARY_PATH, rr.TextDocument("\n".join(lines) + "\n", media_type=rr.MediaType.MARKDOWN),
+                static=True)
+        rec.send_blueprint(blueprint, make_active=True, make_default=True)
+        rec.flush()
+    except BaseException:
+        rec.disconnect()
+        tmp.unlink(missing_ok=True)
+        raise
+    rec.disconnect()
+    os.replace(tmp, path)
+
+
 CHUNK_ROWS = 32768
 """Samples per chunk of a signal entity.  Every chunk carries its own schema
 and manifest entry (a few kB), so with one entity per signal the chunks are
@@ -579,6 +685,124 @@ def _send_properties(
             "status": res.status, "message": res.message, "engine": res.engine, "samples": res.n,
             "layout": json.dumps({s.name: layout_entry(case, s) for s in infos_of[case]}),
         })
+
+
+# ---------------------------------------------------------------- live viewers
+VIEWER_PORT = 9876
+"""gRPC port of the viewer ``--spawn`` starts (or reuses): Rerun's default."""
+
+_LIVE_URLS: list[str] = []
+
+
+def grpc_url(port: int, host: str = "127.0.0.1") -> str:
+    """The gRPC proxy URL of a viewer: ``rerun+http://<host>:<port>/proxy``."""
+    return f"rerun+http://{host}:{port}/proxy"
+
+
+def check_url(url: str, timeout: float = 2.0) -> str:
+    """Check that a viewer URL is well formed and something listens there.
+
+    Parameters
+    ----------
+    url : str
+        ``rerun+http://host:port/proxy`` (also ``rerun://``, ``rerun+https://``),
+        or a bare port number (``9876`` -> the viewer on 127.0.0.1).
+    timeout : float
+        Seconds to wait for the TCP connection.
+
+    Returns
+    -------
+    str
+        The URL, normalised.
+
+    Raises
+    ------
+    RecordingError
+        Malformed URL, or nothing accepts connections there (Rerun would
+        otherwise retry for several seconds and drop the data).
+    """
+    if url.isdigit():
+        url = grpc_url(int(url))
+    u = urllib.parse.urlparse(url)
+    if u.scheme not in ("rerun", "rerun+http", "rerun+https") or not u.hostname or u.path != "/proxy":
+        raise RecordingError(f"bad viewer URL {url!r}: expected rerun+http://HOST:PORT/proxy (or a port number)")
+    try:
+        port = u.port or (443 if u.scheme == "rerun+https" else VIEWER_PORT)
+    except ValueError:
+        raise RecordingError(f"bad viewer URL {url!r}: the port is not a number") from None
+    try:
+        with socket.create_connection((u.hostname, port), timeout=timeout):
+            pass
+    except OSError as exc:
+        raise RecordingError(f"no Rerun viewer at {url} ({exc.strerror or exc}); start one with `rerun` "
+                             "or use --spawn") from None
+    return url
+
+
+@contextlib.contextmanager
+def live(urls: Sequence[str]) -> Iterator[list[str]]:
+    """Inside the block, every recording written is also streamed to these viewers.
+
+    Each :class:`RunRecorder` opened in the block sends to its ``.rrd`` file
+    and to a :class:`rerun.GrpcSink` per URL, so a viewer shows the cases as
+    they are written.
+
+    Parameters
+    ----------
+    urls : sequence of str
+        gRPC URLs (``rerun+http://127.0.0.1:9876/proxy``), checked by :func:`check_url`.
+
+    Yields
+    ------
+    list of str
+        The checked URLs.
+
+    Raises
+    ------
+    RecordingError
+        A URL is malformed or unreachable.
+    """
+    checked = [check_url(u) for u in urls]
+    saved = list(_LIVE_URLS)
+    _LIVE_URLS[:] = list(dict.fromkeys(saved + checked))
+    try:
+        yield checked
+    finally:
+        _LIVE_URLS[:] = saved
+
+
+def spawn_viewer(port: int | None = None) -> str:
+    """Start the native Rerun viewer listening on ``port`` (or reuse the one already there).
+
+    Parameters
+    ----------
+    port : int, optional
+        Default :data:`VIEWER_PORT`.
+
+    Returns
+    -------
+    str
+        Its gRPC URL, for :func:`live`.
+
+    Raises
+    ------
+    RecordingError
+        The viewer cannot be started.
+    """
+    port = VIEWER_PORT if port is None else port
+    try:
+        rr.spawn(port=port, connect=False, hide_welcome_screen=True)
+    except (OSError, RuntimeError) as exc:
+        raise RecordingError(f"cannot start the Rerun viewer: {exc}") from None
+    url = grpc_url(port)
+    for _ in range(50):  # it takes a moment to listen
+        try:
+            return check_url(url, timeout=0.2)
+        except RecordingError:
+            import time
+
+            time.sleep(0.1)
+    raise RecordingError(f"the Rerun viewer did not start listening on port {port}")
 
 
 # ---------------------------------------------------------------- viewer
