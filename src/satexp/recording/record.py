@@ -6,12 +6,13 @@ Layout of the recording (rerun-sdk 0.41; details in :mod:`satexp.recording.bluep
   ``"<experiment> · <run id>"``;
 * timeline ``sim_time`` (a duration timeline: simulated time, stored as
   integer nanoseconds, ``round(t * 1e9)``);
-* every signal of :func:`satexp.core.signals.catalogue` of every case, sent
-  column-wise with ``rr.send_columns`` (never row by row) into the entity
-  ``/<case>`` as the field ``.<block>.<entity>`` of the struct component
-  ``Signals:<case>`` (float64, bit-exact; a vector signal is one field holding
-  all its components): field ``.tracking.e`` of ``/nn`` is the catalogue's
-  ``/nn/tracking/e``;
+* one entity per signal, ``/<case>/<block>/<entity>`` (the address of
+  :func:`satexp.core.signals.catalogue`: ``/nn/tracking/e``,
+  ``/pd/actuator/tau``), holding :class:`rerun.Scalars` (float64, bit-exact)
+  sent column-wise with ``rr.send_columns`` (never row by row), in chunks of
+  :data:`CHUNK_ROWS` samples; a vector signal is one entity whose rows are
+  batches of its components, named (with units) by a static
+  :class:`rerun.SeriesLines` (``names=["nn: e1 [rad]", ...]``);
 * ``/<case>/actuator/limits``: the constant saturation limits tau_max, tau_min
   (:class:`rerun.Scalars`, two samples, first and last time: a straight line);
 * ``/summary``: a markdown :class:`rerun.TextDocument` (the caller's text plus
@@ -30,14 +31,17 @@ Nothing else in satexp imports this module (nor rerun) unless a run records.
 
 from __future__ import annotations
 
+import contextlib
 import json
 import math
 import os
 import re
 import shutil
+import socket
 import subprocess
 import sys
-from collections.abc import Mapping, Sequence
+import urllib.parse
+from collections.abc import Iterator, Mapping, Sequence
 from pathlib import Path
 from types import TracebackType
 from typing import Any, Self
@@ -70,53 +74,6 @@ class _ArrowBatch:
 
     def as_arrow_array(self) -> pa.Array:
         return self._array
-
-
-def _field_array(values: np.ndarray, width: int) -> pa.Array:
-    """A signal as a struct field: float64, or fixed-size list of ``width`` float64.
-
-    Zero-copy for C-contiguous float64 input (the engines' layout).
-    """
-    v = np.ascontiguousarray(values, dtype=np.float64)
-    flat = pa.array(v.reshape(-1))
-    if width == 1:
-        return flat
-    return pa.FixedSizeListArray.from_arrays(flat, width)
-
-
-def case_column(case: str, infos: Sequence[SignalInfo], signals: Mapping[str, np.ndarray], n: int) -> rr.ComponentColumn:
-    """The ``Signals:<case>`` column of a case: one struct row per sample.
-
-    The struct has one field per block, each a struct with one field per
-    signal (see :mod:`satexp.recording.blueprint`); the arrays are not copied.
-
-    Parameters
-    ----------
-    case : str
-    infos : sequence of SignalInfo
-        The case's signals, in catalogue order.
-    signals : mapping of str to ndarray
-        ``SimResult.signals``.
-    n : int
-        Number of samples.
-
-    Returns
-    -------
-    rerun.ComponentColumn
-    """
-    blocks: dict[str, list[SignalInfo]] = {}
-    for s in infos:
-        blocks.setdefault(s.block, []).append(s)
-    block_arrays = []
-    for block_infos in blocks.values():
-        fields = [_field_array(np.asarray(signals[s.name]), s.width) for s in block_infos]
-        block_arrays.append(pa.StructArray.from_arrays(fields, names=[s.entity for s in block_infos]))
-    struct = pa.StructArray.from_arrays(block_arrays, names=list(blocks))
-    return rr.ComponentColumn(
-        rr.ComponentDescriptor(bp.signals_component(case)),
-        _ArrowBatch(struct),
-        offsets=np.arange(n + 1, dtype=np.int32),
-    )
 
 
 def time_ns(t: np.ndarray) -> np.ndarray:
@@ -306,9 +263,9 @@ def summary_markdown(
         "",
         "## Reading this recording",
         "",
-        ("* Each case is one entity, `/<case>`, whose struct component `Signals:<case>` "
-         "mirrors the block diagram: signal `/nn/tracking/e` is field `.tracking.e` of `/nn` "
-         "(likewise `/pd/actuator/tau`, `/nn/nn/weights`); float64 as computed."),
+        ("* One entity per signal, `/<case>/<block>/<signal>` (`/nn/tracking/e`, "
+         "`/pd/actuator/tau`, `/nn/nn/weights`): Rerun `Scalars`, float64 as computed; "
+         "a vector signal is one entity with one series per component."),
         "* Time axis `sim_time` = simulated time [s].",
         ("* Legend entries read `<case>: <component> [unit]`; grey lines are the "
          "actuator limits tau_max / tau_min; black/grey lines are desired trajectories."),
@@ -390,7 +347,11 @@ class RunRecorder:
         if not rr.is_enabled(self._rec):
             raise RecordingError("rerun logging is disabled (is RERUN=off set?); cannot write a recording")
         self.path.parent.mkdir(parents=True, exist_ok=True)
-        self._rec.save(self._tmp)
+        self.live_urls = list(_LIVE_URLS)
+        if self.live_urls:  # the file and, as it is written, every live viewer
+            self._rec.set_sinks(rr.FileSink(self._tmp), *[rr.GrpcSink(u) for u in self.live_urls])
+        else:
+            self._rec.save(self._tmp)
 
     def add_case(self, case: str, p: Params, res: SimResult) -> None:
         """Send every signal of one case (column-wise; encoding continues in the background).
@@ -408,7 +369,7 @@ class RunRecorder:
         self.cases[case] = (p, res)
         self._infos[case] = infos
         self._layouts[case] = _layout(case, p, infos)
-        _send_case(self._rec, case, infos, res)
+        _send_case(self._rec, case, infos, res, len(self.cases) - 1)
         _send_limits(self._rec, case, self._layouts[case].limits, time_ns(res.t))
 
     def finish(self, properties: Mapping[str, Any], summary_md: str) -> None:
@@ -518,35 +479,160 @@ def record_run(
         rec.finish(properties, summary_md)
 
 
-CHUNK_ROWS = 4096
-"""Samples per chunk: the viewer's own compaction size; several chunks per
-case also let Rerun encode one while the next is being built (measured: 25 %
-less time than one chunk per case for flexible_sine)."""
+def comparison_label(text: str) -> str:
+    """A run label usable as the first entity-path part (``seed 3`` -> ``seed_3``)."""
+    out = re.sub(r"[^A-Za-z0-9_.\-]", "_", text).strip(".") or "run"
+    return out if _CASE_RE.match(out) else f"r{out}"
 
 
-def _send_case(rec: rr.RecordingStream, case: str, infos: Sequence[SignalInfo], res: SimResult) -> None:
-    """All signals of one case, column-wise, in chunks of :data:`CHUNK_ROWS` samples."""
+def record_comparison(
+    path: Path,
+    experiment: str,
+    runs: Sequence[tuple[str, Mapping[str, tuple[Params, SimResult]]]],
+    figures: Sequence[Figure],
+    summary_md: str = "",
+    recording_id: str | None = None,
+) -> None:
+    """Several runs of one experiment overlaid in one recording, with the experiment's blueprint.
+
+    Each run's signals are recorded again under its label,
+    ``/<label>/<case>/<block>/<signal>``, into one recording (one file, one
+    viewer window); every figure view overlays the figure's cases of every
+    run, each run/case in its own colour family, legends ``"<label>/<case>: ..."``.
+
+    Parameters
+    ----------
+    path : Path
+        Output file (written as ``<path>.part``, then renamed).
+    experiment : str
+        The experiment the runs share (names the figures tab).
+    runs : sequence of (label, cases)
+        ``cases`` as for :func:`record_run`; labels must be distinct path parts
+        (see :func:`comparison_label`).
+    figures : sequence of Figure
+        The experiment's figures; a figure's case missing from a run is left
+        out for that run.
+    summary_md : str
+        Markdown at the top of the summary panel.
+    recording_id : str, optional
+        Default: ``compare-<label>-<label>...``.
+
+    Raises
+    ------
+    RecordingError
+        Fewer than one run, duplicate or bad labels, or bad cases.
+    """
+    if not runs:
+        raise RecordingError("nothing to compare: no runs")
+    labels = [lab for lab, _ in runs]
+    if len(set(labels)) != len(labels):
+        raise RecordingError(f"run labels must differ (got {', '.join(labels)})")
+    checked: list[tuple[str, str, Params, SimResult, list[SignalInfo]]] = []
+    for label, cases in runs:
+        if not _CASE_RE.match(label):
+            raise RecordingError(f"run label {label!r} cannot be an entity path part")
+        for case, (p, res) in cases.items():
+            checked.append((label, case, p, res, _check_case(case, p, res)))
+    if not checked:
+        raise RecordingError("nothing to compare: the runs have no cases")
+    layouts = {f"{lab}/{case}": _layout(f"{lab}/{case}", p, infos) for lab, case, p, _, infos in checked}
+    figs = []
+    for f in figures:
+        keys = [f"{lab}/{c}" for lab in labels for c in f.cases if f"{lab}/{c}" in layouts]
+        if keys:
+            figs.append(Figure(f.id, f"{f.title} [{' vs '.join(labels)}]", keys, list(f.signals),
+                               list(f.components), f.limits))
+    try:
+        blueprint = bp.build_blueprint(f"{experiment}: {' vs '.join(labels)}", layouts, figs)
+    except bp.BlueprintError as exc:
+        raise RecordingError(str(exc)) from None
+    path = Path(path)
+    tmp = path.with_name(path.name + ".part")
+    rid = recording_id or "compare-" + "-".join(labels)
+    rec = rr.RecordingStream(APPLICATION_ID, recording_id=rid)
+    if not rr.is_enabled(rec):
+        raise RecordingError("rerun logging is disabled (is RERUN=off set?); cannot write a recording")
+    path.parent.mkdir(parents=True, exist_ok=True)
+    rec.save(tmp)
+    try:
+        for i, (lab, case, p, res, infos) in enumerate(checked):
+            key = f"{lab}/{case}"
+            _send_case(rec, key, infos, res, i)
+            _send_limits(rec, key, layouts[key].limits, time_ns(res.t))
+        rec.send_recording_name(f"{experiment} · {' vs '.join(labels)}")
+        _send_group(rec, "satexp", {"experiment": experiment, "comparison": ",".join(labels),
+                                    "cases": ",".join(layouts)})
+        lines = [summary_md.strip() or f"# {experiment}: {' vs '.join(labels)}", "",
+                 "Runs overlaid: each run's signals are under `/<label>/<case>/<block>/<signal>`.", "",
+                 "| label / case | samples | status |", "|---|---|---|"]
+        lines += [f"| {lab}/{case} | {res.n} | {_fmt(res.status)} |" for lab, case, _, res, _ in checked]
+        rec.log(bp.SUMMARY_PATH, rr.TextDocument("\n".join(lines) + "\n", media_type=rr.MediaType.MARKDOWN),
+                static=True)
+        rec.send_blueprint(blueprint, make_active=True, make_default=True)
+        rec.flush()
+    except BaseException:
+        rec.disconnect()
+        tmp.unlink(missing_ok=True)
+        raise
+    rec.disconnect()
+    os.replace(tmp, path)
+
+
+CHUNK_ROWS = 32768
+"""Samples per chunk of a signal entity.  Every chunk carries its own schema
+and manifest entry (a few kB), so with one entity per signal the chunks are
+large: one per signal and case for every experiment of the text (<= 20 001
+samples); a longer run is split."""
+
+
+_SCALARS = rr.ComponentDescriptor("Scalars:scalars", archetype="rerun.archetypes.Scalars",
+                                  component_type="rerun.components.Scalar")
+
+
+def _scalars_column(values: np.ndarray) -> rr.ComponentColumn:
+    """An ``(n, w)`` float64 array as the ``Scalars:scalars`` column, one batch of ``w`` per row.
+
+    Built straight from the numpy buffer (no copy for C-contiguous float64
+    input), as ``rr.Scalars.columns(scalars=values)`` would, without its
+    per-call conversion cost.
+    """
+    n, w = values.shape
+    flat = pa.array(np.ascontiguousarray(values, dtype=np.float64).reshape(-1))
+    return rr.ComponentColumn(_SCALARS, _ArrowBatch(flat), offsets=np.arange(0, (n + 1) * w, w, dtype=np.int32))
+
+
+def _send_case(rec: rr.RecordingStream, case: str, infos: Sequence[SignalInfo], res: SimResult,
+               case_index: int) -> None:
+    """Every signal of one case: one entity each, column-wise, :data:`CHUNK_ROWS` samples per chunk."""
     ns = time_ns(res.t)
     n = ns.size
-    for a in range(0, n, CHUNK_ROWS):
-        b = min(a + CHUNK_ROWS, n)
-        part = {s.name: np.asarray(res.signals[s.name])[a:b] for s in infos}
-        rr.send_columns(
-            bp.case_path(case),
-            indexes=[rr.TimeColumn(bp.TIMELINE, duration=ns[a:b].view("timedelta64[ns]"))],
-            columns=[case_column(case, infos, part, b - a)],
-            recording=rec,
-            strict=True,
-        )
+    if n == 0:
+        return
+    times = ns.view("timedelta64[ns]")
+    for s in infos:
+        path = bp.signal_path(case, s)
+        vals = np.asarray(res.signals[s.name]).reshape(n, s.width)
+        rec.log(path, rr.SeriesLines(names=bp.series_names(case, s),
+                                     colors=bp.rgb_array(bp.default_colors(case_index, s)),
+                                     widths=[bp.SIGNAL_WIDTH] * s.width,
+                                     aggregation_policy=bp.AGGREGATION), static=True)
+        for a in range(0, n, CHUNK_ROWS):
+            b = min(a + CHUNK_ROWS, n)
+            rr.send_columns(
+                path,
+                indexes=[rr.TimeColumn(bp.TIMELINE, duration=times[a:b])],
+                columns=[_scalars_column(vals[a:b])],
+                recording=rec,
+                strict=True,
+            )
 
 
 def layout_entry(case: str, info: SignalInfo) -> dict[str, Any]:
     """Where a signal lives in the recording (an entry of property ``case.<case>`` ``layout``)."""
     return {
-        "entity": bp.case_path(case),
-        "component": bp.signals_component(case),
-        "field": f"{info.block}.{info.entity}",
         "path": bp.signal_path(case, info),
+        "component": "Scalars:scalars",
+        "series": bp.series_names(case, info),
         "labels": list(info.labels),
         "unit": info.unit,
         "doc": info.doc,
@@ -599,6 +685,124 @@ def _send_properties(
             "status": res.status, "message": res.message, "engine": res.engine, "samples": res.n,
             "layout": json.dumps({s.name: layout_entry(case, s) for s in infos_of[case]}),
         })
+
+
+# ---------------------------------------------------------------- live viewers
+VIEWER_PORT = 9876
+"""gRPC port of the viewer ``--spawn`` starts (or reuses): Rerun's default."""
+
+_LIVE_URLS: list[str] = []
+
+
+def grpc_url(port: int, host: str = "127.0.0.1") -> str:
+    """The gRPC proxy URL of a viewer: ``rerun+http://<host>:<port>/proxy``."""
+    return f"rerun+http://{host}:{port}/proxy"
+
+
+def check_url(url: str, timeout: float = 2.0) -> str:
+    """Check that a viewer URL is well formed and something listens there.
+
+    Parameters
+    ----------
+    url : str
+        ``rerun+http://host:port/proxy`` (also ``rerun://``, ``rerun+https://``),
+        or a bare port number (``9876`` -> the viewer on 127.0.0.1).
+    timeout : float
+        Seconds to wait for the TCP connection.
+
+    Returns
+    -------
+    str
+        The URL, normalised.
+
+    Raises
+    ------
+    RecordingError
+        Malformed URL, or nothing accepts connections there (Rerun would
+        otherwise retry for several seconds and drop the data).
+    """
+    if url.isdigit():
+        url = grpc_url(int(url))
+    u = urllib.parse.urlparse(url)
+    if u.scheme not in ("rerun", "rerun+http", "rerun+https") or not u.hostname or u.path != "/proxy":
+        raise RecordingError(f"bad viewer URL {url!r}: expected rerun+http://HOST:PORT/proxy (or a port number)")
+    try:
+        port = u.port or (443 if u.scheme == "rerun+https" else VIEWER_PORT)
+    except ValueError:
+        raise RecordingError(f"bad viewer URL {url!r}: the port is not a number") from None
+    try:
+        with socket.create_connection((u.hostname, port), timeout=timeout):
+            pass
+    except OSError as exc:
+        raise RecordingError(f"no Rerun viewer at {url} ({exc.strerror or exc}); start one with `rerun` "
+                             "or use --spawn") from None
+    return url
+
+
+@contextlib.contextmanager
+def live(urls: Sequence[str]) -> Iterator[list[str]]:
+    """Inside the block, every recording written is also streamed to these viewers.
+
+    Each :class:`RunRecorder` opened in the block sends to its ``.rrd`` file
+    and to a :class:`rerun.GrpcSink` per URL, so a viewer shows the cases as
+    they are written.
+
+    Parameters
+    ----------
+    urls : sequence of str
+        gRPC URLs (``rerun+http://127.0.0.1:9876/proxy``), checked by :func:`check_url`.
+
+    Yields
+    ------
+    list of str
+        The checked URLs.
+
+    Raises
+    ------
+    RecordingError
+        A URL is malformed or unreachable.
+    """
+    checked = [check_url(u) for u in urls]
+    saved = list(_LIVE_URLS)
+    _LIVE_URLS[:] = list(dict.fromkeys(saved + checked))
+    try:
+        yield checked
+    finally:
+        _LIVE_URLS[:] = saved
+
+
+def spawn_viewer(port: int | None = None) -> str:
+    """Start the native Rerun viewer listening on ``port`` (or reuse the one already there).
+
+    Parameters
+    ----------
+    port : int, optional
+        Default :data:`VIEWER_PORT`.
+
+    Returns
+    -------
+    str
+        Its gRPC URL, for :func:`live`.
+
+    Raises
+    ------
+    RecordingError
+        The viewer cannot be started.
+    """
+    port = VIEWER_PORT if port is None else port
+    try:
+        rr.spawn(port=port, connect=False, hide_welcome_screen=True)
+    except (OSError, RuntimeError) as exc:
+        raise RecordingError(f"cannot start the Rerun viewer: {exc}") from None
+    url = grpc_url(port)
+    for _ in range(50):  # it takes a moment to listen
+        try:
+            return check_url(url, timeout=0.2)
+        except RecordingError:
+            import time
+
+            time.sleep(0.1)
+    raise RecordingError(f"the Rerun viewer did not start listening on port {port}")
 
 
 # ---------------------------------------------------------------- viewer
