@@ -583,3 +583,25 @@ def test_view_two_seeds_overlaid_in_one_recording(tmp_path, capsys):
             for c in f.cases:
                 assert any(x.startswith(f"/{label}/{c}/") for x in v.contents), (v.name, v.contents)
     assert cli.main(["view", str(dirs[0]), str(dirs[0]), *rd]) == 2
+
+
+@pytest.mark.parametrize("mode", ["process", "inline"])
+def test_cli_recording_through_the_recorder_process(tmp_path: Path, monkeypatch: pytest.MonkeyPatch,
+                                                     mode: str) -> None:
+    """`satexp run` records in a forked process (rerun imported there while the engine computes) or,
+    with SATEXP_RECORDER=inline, in-process: the same signals, bit for bit, either way."""
+    from satexp import cli
+    from satexp.runs import load_results
+
+    if mode == "inline":
+        monkeypatch.setenv("SATEXP_RECORDER", "inline")
+    rd = tmp_path / "runs"
+    assert cli.main(["run", "pendulum", "--seed", "4", "--set", "t_final=1", "--runs-dir", str(rd)]) == 0
+    (run_dir,) = [d for d in rd.iterdir() if d.is_dir()]
+    (rrd_path,) = list(run_dir.glob("*.rrd"))
+    rrd = read_rrd(rrd_path)
+    _, cases = load_results(run_dir)
+    assert set(cases) == {"pd", "nn"}
+    for c, (p, res) in cases.items():
+        assert_exact(rrd, c, p, res)
+    assert not list(run_dir.glob("*.part"))

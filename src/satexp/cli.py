@@ -168,26 +168,6 @@ def _case_line(case: str, m: dict[str, Any], status: str) -> str:
     return f"  {case:<12} {vals}{extra}"
 
 
-def _import_rerun_in_background() -> None:
-    """Start importing rerun on a thread (about 0.4 s of a recorded run).
-
-    The C engine releases the GIL while it computes, so the import overlaps
-    with the simulation instead of following it.  Only third-party modules are
-    imported there (no satexp module, so no import-lock interplay with the
-    main thread); a failure is left for the recorder to report.
-    """
-    import threading
-
-    def _work() -> None:
-        try:
-            import rerun  # noqa: F401
-            import rerun.blueprint  # noqa: F401
-        except Exception:  # pragma: no cover - reported by the recorder itself
-            pass
-
-    threading.Thread(target=_work, name="satexp-import-rerun", daemon=True).start()
-
-
 def _live_urls(args: argparse.Namespace) -> list[str]:
     """Viewer URLs of ``--spawn`` / ``--connect`` (spawning the viewer); one-line errors."""
     urls: list[str] = []
@@ -210,8 +190,24 @@ def cmd_run(args: argparse.Namespace) -> int:
     """``satexp run``: run every (or the chosen) case of an experiment, one run per seed."""
     import contextlib
 
-    if not args.no_record:
-        _import_rerun_in_background()
+    import os
+
+    recorder = None
+    if not args.no_record and not (args.spawn or args.connect) and os.environ.get("SATEXP_RECORDER") != "inline":
+        # rerun is imported in a forked recorder while this process simulates (docs/recording.md)
+        from .runs.recorder import start
+
+        recorder = start()
+    try:
+        return _run(args, recorder)
+    finally:
+        if recorder is not None:
+            recorder.close()
+
+
+def _run(args: argparse.Namespace, recorder: Any) -> int:
+    import contextlib
+
     from . import runs
     from .experiments.spec import parse_override
 
@@ -240,7 +236,7 @@ def cmd_run(args: argparse.Namespace) -> int:
                 req = dataclasses.replace(req0, seed=seed)
                 prefix = f"{req.experiment} seed {seed}: " if len(seeds) > 1 else f"{req.experiment}: "
                 s = runs.run(req, runs_dir, record=not args.no_record, argv=["satexp", *args.argv],
-                             on_case=functools.partial(prog.on_case, prefix=prefix))
+                             on_case=functools.partial(prog.on_case, prefix=prefix), recorder=recorder)
                 if len(seeds) == 1:
                     prog.close()
                 label = {"ok": "ok", "diverged": "DIVERGED", "interrupted": "INTERRUPTED"}.get(s.status,

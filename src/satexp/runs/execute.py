@@ -35,7 +35,7 @@ class RunSummary:
 
 
 def run(req: RunRequest, runs_dir: Path, record: bool = True, argv: list[str] | None = None,
-        on_case: Callable[[str, str], None] | None = None) -> RunSummary:
+        on_case: Callable[[str, str], None] | None = None, recorder: Any = None) -> RunSummary:
     """One run: allocate, register, compute, store, register the outcome.
 
     Parameters
@@ -47,6 +47,8 @@ def run(req: RunRequest, runs_dir: Path, record: bool = True, argv: list[str] | 
     argv : list of str, optional
     on_case : callable, optional
         Progress callback of :func:`compute`.
+    recorder : satexp.runs.recorder.RecorderProcess, optional
+        Where the ``.rrd`` is written (see :func:`satexp.runs.store.store`).
 
     Returns
     -------
@@ -82,7 +84,7 @@ def run(req: RunRequest, runs_dir: Path, record: bool = True, argv: list[str] | 
             status, message = out.status, out.message
             doc = metrics_doc(run_id, req, out)
             try:
-                store(run_dir, run_id, req, out, started, record=record, argv=argv)
+                store(run_dir, run_id, req, out, started, record=record, argv=argv, recorder=recorder)
             except Exception as e:
                 status = "failed"
                 message = (message + "; " if message else "") + f"writing the run failed: {e}"

@@ -117,7 +117,7 @@ def summary_markdown(run_id: str, req: RunRequest, out: RunOutput) -> str:
 
 def store(run_dir: Path, run_id: str, req: RunRequest, out: RunOutput, started: str,
           record: bool = True, argv: list[str] | None = None,
-          extra_spec: dict[str, Any] | None = None) -> dict[str, Any]:
+          extra_spec: dict[str, Any] | None = None, recorder: Any = None) -> dict[str, Any]:
     """Write the run directory.
 
     Parameters
@@ -133,6 +133,9 @@ def store(run_dir: Path, run_id: str, req: RunRequest, out: RunOutput, started: 
     argv : list of str, optional
     extra_spec : dict, optional
         Extra keys of ``spec.json`` (a sweep run's ``sweep_id``, ``grid_point``).
+    recorder : satexp.runs.recorder.RecorderProcess, optional
+        Write the recording in that process (rerun already imported there);
+        in-process when absent or gone.
 
     Returns
     -------
@@ -165,7 +168,16 @@ def store(run_dir: Path, run_id: str, req: RunRequest, out: RunOutput, started: 
     _write_json(run_dir / METRICS_FILE, doc)
     _write_json(run_dir / ENV_FILE, envinfo.collect(started, None, out.status, argv))
     if record and out.cases:
-        record_to(run_dir / f"{run_id}.rrd", run_id, req, out)
+        path = run_dir / f"{run_id}.rrd"
+        if recorder is not None:
+            from .recorder import RecorderGone
+
+            try:
+                recorder.record(path, run_id, req, out)
+                return doc
+            except RecorderGone:
+                pass  # record here instead
+        record_to(path, run_id, req, out)
     return doc
 
 

@@ -1,0 +1,105 @@
+"""A recorder process: rerun is imported there while the engine computes here.
+
+``import rerun`` costs about 0.4 s, more than a whole C run of
+``flexible_sine``, and a thread cannot hide it: an import executes Python
+bytecode under the GIL.  ``satexp run`` therefore forks this small process
+first; it imports rerun and the recording code on the other core while the
+parent parses the spec and simulates, then writes each run's ``.rrd`` when
+the parent hands it the computed run (:meth:`RecorderProcess.record`).  The
+parent waits for the file before it commits the registry row, so a run is as
+durable as before.  If the process is gone for any reason, the parent
+records in-process (:func:`satexp.runs.store.record_to`).
+"""
+
+from __future__ import annotations
+
+import multiprocessing as mp
+import signal
+from multiprocessing.connection import Connection
+from pathlib import Path
+from typing import Any
+
+from ..errors import SatexpError
+
+
+class RecorderGone(RuntimeError):
+    """The recorder process died or cannot be reached: record in-process instead."""
+
+
+class RecorderProcess:
+    """The forked recorder (Linux and macOS ``fork``; elsewhere :func:`start` returns None)."""
+
+    def __init__(self) -> None:
+        ctx = mp.get_context("fork")
+        self._conn, child = ctx.Pipe()
+        self._proc = ctx.Process(target=_main, args=(child,), name="satexp-recorder", daemon=True)
+        self._proc.start()
+        child.close()
+
+    def record(self, path: Path, run_id: str, req: Any, out: Any) -> None:
+        """Write ``path`` in the recorder process; returns when the file is complete.
+
+        Raises
+        ------
+        SatexpError
+            The recording failed (one line).
+        RecorderGone
+            The process is not there: the caller records in-process.
+        """
+        try:
+            self._conn.send((path, run_id, req, out))
+            err = self._conn.recv()
+        except (EOFError, OSError, ValueError) as e:
+            raise RecorderGone(str(e)) from None
+        if err:
+            raise SatexpError(err)
+
+    def close(self) -> None:
+        """Stop the process (it also exits by itself when this one does)."""
+        try:
+            self._conn.send(None)
+        except (OSError, ValueError):
+            pass
+        self._proc.join(timeout=5.0)
+        if self._proc.is_alive():  # pragma: no cover - a hung rerun
+            self._proc.terminate()
+        self._conn.close()
+
+
+def start() -> RecorderProcess | None:
+    """Fork the recorder, or None where ``fork`` is not available."""
+    if "fork" not in mp.get_all_start_methods():  # pragma: no cover - Windows
+        return None
+    try:
+        return RecorderProcess()
+    except OSError:  # pragma: no cover - no processes left
+        return None
+
+
+def _main(conn: Connection) -> None:  # pragma: no cover - runs in the child (its effect is tested)
+    signal.signal(signal.SIGINT, signal.SIG_IGN)  # Ctrl-C is the parent's to handle
+    signal.signal(signal.SIGTERM, signal.SIG_DFL)
+    try:
+        import rerun  # noqa: F401
+        import rerun.blueprint  # noqa: F401
+
+        from .. import recording  # noqa: F401
+        from ..recording import record  # noqa: F401
+    except Exception:  # reported by record_to below, with its own message
+        pass
+    from .store import record_to
+
+    while True:
+        try:
+            job = conn.recv()
+        except (EOFError, OSError):
+            return
+        if job is None:
+            return
+        try:
+            record_to(*job)
+            conn.send("")
+        except SatexpError as e:
+            conn.send(str(e))
+        except Exception as e:  # noqa: BLE001 - one line to the parent, never a traceback
+            conn.send(f"cannot record {Path(job[0]).name}: {type(e).__name__}: {e}")
