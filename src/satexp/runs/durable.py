@@ -124,10 +124,14 @@ def _unlink_quiet(p: Path) -> None:
         pass
 
 
+def _write_all(f: Any, data: bytes) -> None:
+    f.write(data)
+
+
 def write_json(path: Path, doc: Any) -> None:
     """:func:`atomic_write` of a JSON document (NaN/inf are refused)."""
     data = (json.dumps(doc, indent=2, allow_nan=False) + "\n").encode("utf-8")
-    atomic_write(path, lambda f: f.write(data) and None)
+    atomic_write(path, lambda f: _write_all(f, data))
 
 
 def write_npz(path: Path, arrays: dict[str, np.ndarray]) -> None:

@@ -49,6 +49,10 @@ class Stat:
     ci95_hi: float
 
 
+def _write_all(f: Any, data: bytes) -> None:
+    f.write(data)
+
+
 def _labels(runs_dir: Path, sweep_id: str, sw: dict[str, Any]) -> dict[int, str]:
     pts = sw.get("points") or read_json_file(runs_dir / sweep_id / SWEEP_FILE).get("points", [])
     return {int(p["index"]): p["label"] for p in pts}
@@ -123,7 +127,7 @@ def write_csv(path: Path, rows: list[Stat]) -> None:
         w.writerow([getattr(s, c) if not isinstance(getattr(s, c), float) else repr(getattr(s, c))
                     for c in CSV_COLUMNS])
     data = buf.getvalue().encode("utf-8")
-    atomic_write(path, lambda f: f.write(data) and None)
+    atomic_write(path, lambda f: _write_all(f, data))
 
 
 def envelope(runs_dir: Path, sweep_id: str) -> dict[str, tuple[np.ndarray, np.ndarray]]:
@@ -206,9 +210,9 @@ def write_summary_rrd(runs_dir: Path, sweep_id: str) -> Path:
         rr.send_columns(ent, indexes=[rr.TimeColumn("seed", sequence=np.asarray(s)[order])],
                         columns=rr.Scalars.columns(scalars=np.asarray(vals)[order]), recording=rec)
     for key, (t, env) in sorted(envelope(runs_dir, sweep_id).items()):
-        g, _, case = key.partition("-")
+        gp, _, case = key.partition("-")
         for i, name in enumerate(("min", "median", "max")):
-            rr.send_columns(f"e1_envelope/{g}/{case}/{name}", indexes=[rr.TimeColumn("time", duration=t)],
+            rr.send_columns(f"e1_envelope/{gp}/{case}/{name}", indexes=[rr.TimeColumn("time", duration=t)],
                             columns=rr.Scalars.columns(scalars=env[i]), recording=rec)
     rec.flush()
     rec.disconnect()

@@ -234,8 +234,8 @@ def run_batch(items: list[tuple[str, int, str, Params, str]], record: str) -> li
         r.update(status="ok" if res.status == "ok" else "diverged", message=res.message, metrics=m,
                  wall_s=time.perf_counter() - t0)
         if record == "summary":
-            e = np.asarray(res.signals["e"])
-            e1 = e[:, 0] if e.ndim == 2 else e
+            err = np.asarray(res.signals["e"])
+            e1 = err[:, 0] if err.ndim == 2 else err
             step = max(1, math.ceil(p.n_samples / SUMMARY_POINTS))
             r["e1"] = e1[::step].astype(np.float64)
             r["e1_t"] = res.t[::step].astype(np.float64)
