@@ -119,11 +119,30 @@ typedef enum sx_plant_kind {
 
 typedef enum sx_law_kind {
     SX_LAW_BRUNOVSKY = 1, /* (3.3)-(3.5),(3.9),(3.11),(3.17),(3.18); e = x - xd; needs the plant's affine model */
-    SX_LAW_LAGRANGE = 2   /* (4.2),(4.3),(4.7),(4.10),(4.14),(4.15); e = qd - q; needs its Lagrangian model */
+    SX_LAW_LAGRANGE = 2,  /* (4.2),(4.3),(4.7),(4.10),(4.14),(4.15); e = qd - q; needs its Lagrangian model */
+    SX_LAW_PID = 3        /* the PD law above (Brunovsky where the plant has it, else Lagrange) plus an
+                           * integral term u_i = Ki int(y_d - y) with an anti-windup scheme of Sec. 1.2 */
 } sx_law_kind;
 
+/* Anti-windup schemes of Sec. 1.2 for the PID law (controller.antiwindup);
+ * u_p = the PD part, u_i = the integrator, sat_c / dz_c = the controller's
+ * model of the limits [u_min, u_max] and its dead zone (docs/fidelity.md). */
+typedef enum sx_antiwindup_kind {
+    SX_AW_NONE = 0,             /* plain integrator: windup */
+    SX_AW_VLPI = 1,             /* variable-limit PI (Safaric): u_i clamped to u_max - u_p / u_min - u_p */
+    SX_AW_CONDITIONAL = 2,      /* integration stops while saturated and e, u of the same sign */
+    SX_AW_LIMITED = 3,          /* limited integrator, Fig. 1.3: u_i' = Ki e - dz_c(u_i)/T_t */
+    SX_AW_TRACKING_A = 4,       /* Fig. 1.4a: u = sat_c(v), u_i' = Ki e + (sat_c(v) - v)/T_t */
+    SX_AW_TRACKING_B = 5,       /* Fig. 1.4b: u = v unrestricted, u_i' = Ki e - dz_c(v)/T_t */
+    SX_AW_MODIFIED_TRACKING = 6 /* Fig. 1.5: the PD part limited inside the feedback */
+} sx_antiwindup_kind;
+
 typedef enum sx_actuator_kind {
-    SX_ACT_SATURATION = 1 /* (1.1): limits tau_min < tau_max, slope m */
+    SX_ACT_SATURATION = 1,   /* (1.1): limits tau_min < tau_max, slope m */
+    SX_ACT_DEADZONE = 2,     /* dead zone (Sec. 3.4, 7.2; Tao and Kokotovic form), then clipped to the limits */
+    SX_ACT_BACKLASH = 3,     /* (1.1) then backlash (play) of total width `backlash`; state: its output */
+    SX_ACT_RATE_LIMIT = 4,   /* (1.1) then a slew limit |tau'| <= rate; state: last output and its time */
+    SX_ACT_LOCK_IN_PLACE = 5 /* (1.1) until t_fail, then stuck at the last output (Sec. 7.2, Tao et al.) */
 } sx_actuator_kind;
 
 typedef enum sx_fast_err_kind {
@@ -162,6 +181,12 @@ typedef struct sx_actuator_params {
     double tau_max; /* upper limit, (1.1) */
     double tau_min; /* lower limit, (1.1); tau_min < tau_max, asymmetric allowed */
     double slope;   /* m of (1.1), > 0 */
+    /* dead zone: tau = m_r (u - b_r) for u >= b_r, m_l (u - b_l) for u <= b_l, 0 between; b_l <= b_r */
+    double dz_right, dz_left;             /* breakpoints b_r, b_l */
+    double dz_slope_right, dz_slope_left; /* slopes m_r, m_l > 0 (replace m) */
+    double backlash; /* total width 2c >= 0 of the backlash after (1.1) */
+    double rate;     /* slew limit > 0 [N m/s] after (1.1) */
+    double t_fail;   /* lock-in-place failure time t_f [s] */
 } sx_actuator_params;
 
 typedef struct sx_controller_params { /* the tracking law */
@@ -172,6 +197,11 @@ typedef struct sx_controller_params { /* the tracking law */
     int robust;           /* robust term (3.17)/(4.14)/(6.22) on/off */
     double fM, tauM;      /* its bounds */
     int open_loop;        /* u = the plant's inverse dynamics along the reference, no feedback */
+    /* PID law only (SX_LAW_PID): */
+    sx_antiwindup_kind antiwindup; /* scheme of Sec. 1.2 */
+    double Ki[SX_MAX_J];  /* integral gain per joint: u_i' = Ki (y_d - y) + anti-windup term */
+    double Tt;            /* tracking time constant T_t > 0 (limited, tracking_*, modified_tracking) */
+    double u_min, u_max;  /* the controller's model of the command range, u_min < u_max */
 } sx_controller_params;
 
 typedef struct sx_nn_params {
@@ -208,7 +238,8 @@ typedef struct sx_params {
 } sx_params;
 
 /* Sizes and state layout of one configuration (filled by sx_sim_sizes).
- * Continuous state: [plant (nx) | controller (nxc) | W (nw) | WF (nwf)];
+ * Continuous state: [plant (nx) | controller (nxc) | W (nw) | WF (nwf)],
+ * controller = [fast estimator (4 or 0) | law states (nlaw)];
  * RK4 integrates the first nrk = nx + nxc entries, the weights are advanced
  * by sx_nn_rk4.  The actuator's state (nact doubles) is discrete: it lives
  * in the work buffer and changes only in sx_sim_advance. */
@@ -231,6 +262,8 @@ typedef struct sx_sizes {
     int nstate;  /* continuous state length */
     int nref;    /* reference row: [yd, yd', yd''] = 3*nj */
     int work_len;/* doubles the caller must provide to sx_sim_init */
+    int nlaw;    /* the law's continuous states (PID: nj integrators), part of nxc */
+    int off_law; /* their offset: controller part = [fast estimator | law states] */
 } sx_sizes;
 
 int sx_params_check(const sx_params *p);
@@ -269,6 +302,7 @@ typedef struct sx_sample {
     double zeta[SX_NF], zeta_hat[SX_NF], zeta_tilde[SX_NF];
     double xi_bar[2], qf[2], qf_dot[2];
     double w_F, v_F, u_F, tau_F, delta_F, nnf_out, nnf_wnorm;
+    double u_i[SX_MAX_J]; /* PID integrator output u_i (law states, nlaw > 0) */
 } sx_sample;
 
 /* Caller-provided signal columns, row-major [n_samples x width]; any may be
@@ -281,6 +315,7 @@ typedef struct sx_signals {
     double *r, *w, *v, *u, *tau, *delta, *nn_out, *tau_needed, *nn_wnorm, *nn_W;
     double *zeta, *zeta_hat, *zeta_tilde, *xi_bar, *qf, *qf_dot;
     double *w_F, *v_F, *u_F, *tau_F, *delta_F, *nnf_out, *nnf_wnorm, *nnf_W;
+    double *u_i; /* [nj], only where nlaw > 0 */
 } sx_signals;
 
 /* The instance.  Caller allocates it; fields are private. */
@@ -304,6 +339,7 @@ typedef struct sx_sim {
     double h_u[SX_MAX_U];   /* actuator outputs = plant inputs */
     double h_cmd[SX_MAX_U]; /* commands into the actuator (for its commit) */
     double h_uest, h_a[SX_MAX_J], h_c, h_aF, h_cF;
+    double h_law[4 * SX_MAX_J]; /* the law's held inputs (its rhs and commit) */
     sx_sample cur;
 } sx_sim;
 

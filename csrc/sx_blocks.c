@@ -8,7 +8,12 @@ extern const sx_plant_ops sx_plant_twolink_ops;   /* sx_plant_twolink.c */
 extern const sx_plant_ops sx_plant_flexible_ops;  /* sx_plant_flexible.c */
 extern const sx_law_ops sx_law_brunovsky_ops;     /* sx_law_brunovsky.c */
 extern const sx_law_ops sx_law_lagrange_ops;      /* sx_law_lagrange.c */
+extern const sx_law_ops sx_law_pid_ops;           /* sx_law_pid.c */
 extern const sx_actuator_ops sx_actuator_saturation_ops; /* sx_actuator.c */
+extern const sx_actuator_ops sx_actuator_deadzone_ops;   /* sx_actuator.c */
+extern const sx_actuator_ops sx_actuator_backlash_ops;   /* sx_actuator.c */
+extern const sx_actuator_ops sx_actuator_rate_limit_ops; /* sx_actuator.c */
+extern const sx_actuator_ops sx_actuator_lock_ops;       /* sx_actuator.c */
 
 const sx_plant_ops *sx_plant_lookup(int kind)
 {
@@ -25,6 +30,7 @@ const sx_law_ops *sx_law_lookup(int kind)
     switch ((sx_law_kind)kind) {
     case SX_LAW_BRUNOVSKY: return &sx_law_brunovsky_ops;
     case SX_LAW_LAGRANGE: return &sx_law_lagrange_ops;
+    case SX_LAW_PID: return &sx_law_pid_ops;
     }
     return NULL;
 }
@@ -33,6 +39,10 @@ const sx_actuator_ops *sx_actuator_lookup(int kind)
 {
     switch ((sx_actuator_kind)kind) {
     case SX_ACT_SATURATION: return &sx_actuator_saturation_ops;
+    case SX_ACT_DEADZONE: return &sx_actuator_deadzone_ops;
+    case SX_ACT_BACKLASH: return &sx_actuator_backlash_ops;
+    case SX_ACT_RATE_LIMIT: return &sx_actuator_rate_limit_ops;
+    case SX_ACT_LOCK_IN_PLACE: return &sx_actuator_lock_ops;
     }
     return NULL;
 }

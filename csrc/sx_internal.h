@@ -42,11 +42,20 @@ typedef struct sx_actuator_ops {
 /* ------------------------------------------------------------------ law */
 /* A tracking law: from [q, q'] and the reference row it fills, in sim->cur,
  * xd, e, r, v, w; the NN input x_NN [nn_in]; and the learning signal of its
- * tuning law, W' = sigma a^T - c W (held in sim->h_a, sim->h_c). */
+ * tuning law, W' = sigma a^T - c W (held in sim->h_a, sim->h_c).
+ * A law may have continuous states (nstate > 0): they sit in the controller
+ * part of the state at z.off_law, output reads them from sim->state, rhs
+ * gives their derivative with the inputs output held (sim->h_law) and is
+ * integrated by the same RK4 step as the plant; commit (optional) is a
+ * discrete update of them at the start of sx_sim_advance, before that step. */
 typedef struct sx_law_ops {
     const char *name;
     int (*check)(const sx_params *p, const sx_plant_ops *plant); /* SX_E_LAW if the plant lacks its model */
     void (*output)(sx_sim *sim, const double *x, const double *ref, double *xnn);
+    int (*nstate)(const sx_params *p);                            /* NULL: no states */
+    void (*init)(const sx_params *p, double *xc);                  /* initial states [nstate] */
+    void (*rhs)(const sx_sim *sim, const double *xc, double *xcdot);
+    void (*commit)(sx_sim *sim, double *xc);                       /* NULL: none */
 } sx_law_ops;
 
 /* lookups (sx_blocks.c): NULL for an unknown kind */

@@ -70,7 +70,9 @@ int sx_sim_sizes(const sx_params *p, sx_sizes *s)
     s->nx = plant->nx;
     s->nu = plant->nu;
     s->nfast = plant->nfast;
-    s->nxc = plant->nfast ? SX_NF : 0; /* the fast loop's estimator */
+    s->nlaw = law->nstate ? law->nstate(p) : 0; /* the law's states (PID integrators) */
+    s->off_law = s->nx + (plant->nfast ? SX_NF : 0);
+    s->nxc = (plant->nfast ? SX_NF : 0) + s->nlaw; /* the fast loop's estimator, then the law's */
     s->nact = act->nstate * plant->nu;
     s->nn_in = 2 * s->ny;
     s->nnf_in = plant->nfast ? 9 : 0;
@@ -143,6 +145,7 @@ int sx_sim_reset(sx_sim *sim, const double *W0, const double *WF0)
         if (WF0) memcpy(s + sim->z.off_WF, WF0, sizeof(double) * (size_t)sim->z.nwf);
     }
     if (W0) memcpy(s + sim->z.off_W, W0, sizeof(double) * (size_t)sim->z.nw);
+    if (sim->z.nlaw) sx_law_of(sim)->init(&sim->p, s + sim->z.off_law);
     for (i = 0; i < sim->z.nu; i++) act->reset(&sim->p.actuator, sim->act + i * act->nstate);
     sim->wnorm0 = sx_vec_norm(s + sim->z.off_W, sim->z.nw);
     sim->wfnorm0 = sim->z.nfast ? sx_vec_norm(s + sim->z.off_WF, sim->z.nwf) : 0.0;
@@ -203,6 +206,7 @@ static int sim_rhs(double t, const double *x, double *xd, void *ud)
     sx_sim *sim = (sx_sim *)ud;
     int st = sx_plant_of(sim)->rhs(&sim->p, t, x, sim->h_u, xd);
     if (sim->z.nfast) sx_fast_rhs(sim, x + sim->z.off_c, xd + sim->z.off_c);
+    if (sim->z.nlaw) sx_law_of(sim)->rhs(sim, x + sim->z.off_law, xd + sim->z.off_law);
     return st;
 }
 
@@ -215,6 +219,8 @@ int sx_sim_advance(sx_sim *sim)
     if (!sim->held) return SX_E_STATE;
     p = &sim->p;
     act = sx_act_of(sim);
+    /* the law's discrete update with this sample's held values, before the step */
+    if (sim->z.nlaw && sx_law_of(sim)->commit) sx_law_of(sim)->commit(sim, sim->state + sim->z.off_law);
     st = sx_rk4_step(sim_rhs, (double)sim->k * p->dt, p->dt, sim->z.nrk, sim->state, sim->rkw, sim);
     /* the tuning laws, same RK4 step, closed form; a switched-off NN keeps its weights */
     if (p->nn.on)
@@ -288,6 +294,7 @@ static void store(const sx_sim *sim, long k, const sx_signals *sig)
         PUT1(delta_F, s->delta_F); PUT1(nnf_out, s->nnf_out); PUT1(nnf_wnorm, s->nnf_wnorm);
         PUT(nnf_W, sim->state + sim->z.off_WF, sim->z.nwf);
     }
+    if (sim->z.nlaw) PUT(u_i, s->u_i, nj);
 }
 
 int sx_sim_run(sx_sim *sim, long n_samples, const double *ref, const sx_signals *sig, long *n_done)

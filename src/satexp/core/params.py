@@ -150,17 +150,32 @@ PLANTS = tuple(PLANT_TYPES)
 
 
 # ----------------------------------------------------------------- actuator
-ACTUATORS = ("saturation",)
+ACTUATORS = ("saturation", "deadzone", "backlash", "rate_limit", "lock_in_place")
 
 
 @dataclass
 class Actuator:
-    """The actuator block.  ``kind = "saturation"``: (1.1) with limits tau_min < tau_max and slope m."""
+    """The actuator block (mirror of ``sx_actuator_params``), one model per ``kind``.
+
+    ``saturation``: (1.1) with limits tau_min < tau_max and slope m.
+    ``deadzone``: m_r (u - b_r) above b_r, m_l (u - b_l) below b_l, 0 between
+    (Sec. 3.4, 7.2; Tao and Kokotovic's form), clipped to the limits.
+    ``backlash``: (1.1) then a play of total width ``backlash`` (state: its output).
+    ``rate_limit``: (1.1) then |d tau/dt| <= ``rate`` (state: last output and time).
+    ``lock_in_place``: (1.1) until ``t_fail``, then stuck at the last output (Sec. 7.2).
+    """
 
     kind: str = "saturation"
     tau_max: float = 5.0  # (3.31)
     tau_min: float = -5.0  # (3.31)
     slope: float = 1.0  # m, (1.1)
+    dz_right: float = 0.5  # dead zone breakpoint b_r (Sec. 3.4 names the nonlinearity; value a choice)
+    dz_left: float = -0.5  # dead zone breakpoint b_l
+    dz_slope_right: float = 1.0  # m_r
+    dz_slope_left: float = 1.0  # m_l
+    backlash: float = 0.0  # total backlash width 2c
+    rate: float = 1e9  # slew limit [N m/s]
+    t_fail: float = 1e9  # lock-in-place failure time t_f [s]
 
     def validate(self, key: str) -> Errors:
         """Domain checks (the C core's actuator check)."""
@@ -173,11 +188,24 @@ class Actuator:
                          f">= tau_max={self.tau_max!r}"))
         if not self.slope > 0:
             errs.append(([f"{key}.slope"], f"{key}.slope m must be > 0 (1.1), got {self.slope!r}"))
+        if self.kind == "deadzone":
+            if not self.dz_left <= self.dz_right:
+                errs.append(([f"{key}.dz_left", f"{key}.dz_right"],
+                             f"{key}.dz_left must be <= {key}.dz_right, got {self.dz_left!r} > {self.dz_right!r}"))
+            for nm in ("dz_slope_right", "dz_slope_left"):
+                if not getattr(self, nm) > 0:
+                    errs.append(([f"{key}.{nm}"], f"{key}.{nm} must be > 0, got {getattr(self, nm)!r}"))
+        if self.kind == "backlash" and not self.backlash >= 0:
+            errs.append(([f"{key}.backlash"], f"{key}.backlash (width) must be >= 0, got {self.backlash!r}"))
+        if self.kind == "rate_limit" and not self.rate > 0:
+            errs.append(([f"{key}.rate"], f"{key}.rate (slew limit) must be > 0, got {self.rate!r}"))
+        if self.kind == "lock_in_place" and math.isnan(self.t_fail):
+            errs.append(([f"{key}.t_fail"], f"{key}.t_fail must be a number"))
         return errs
 
 
 # ---------------------------------------------------------------- reference
-REFERENCE_KINDS = ("sine", "bangbang")
+REFERENCE_KINDS = ("sine", "bangbang", "step")
 
 
 @dataclass
@@ -187,6 +215,8 @@ class Reference:
     ``kind = "sine"``: yd_j = amp_j sin(omega t + phase_j) (Sec. 3.5, 4.4, 6.6.1).
     ``kind = "bangbang"``: rest-to-rest +a/-a acceleration profile out to theta_f
     and back, a = 4 theta_f / T^2 (Sec. 6.6.2; an assumption, docs/fidelity.md).
+    ``kind = "step"``: a setpoint yd_j = amp_j for t >= 0, yd' = yd'' = 0 (the
+    step response of the anti-windup schemes, Sec. 1.2).
     """
 
     kind: str = "sine"
@@ -201,7 +231,7 @@ class Reference:
         if self.kind not in REFERENCE_KINDS:
             return [([f"{key}.kind"], f"{key}.kind must be one of {', '.join(REFERENCE_KINDS)}, got {self.kind!r}")]
         errs: Errors = []
-        if self.kind == "sine":
+        if self.kind in ("sine", "step"):
             errs += _length(self.amp, nj, f"{key}.amp", "one per joint", also="plant")
             errs += _length(self.phase, nj, f"{key}.phase", "one per joint", also="plant")
         if self.kind == "bangbang" and not self.T > 0:
@@ -210,8 +240,19 @@ class Reference:
 
 
 # --------------------------------------------------------------- controller
-LAWS: dict[str, str] = {"brunovsky": "affine", "lagrange": "lagrange"}
-"""Tracking law -> the plant model it needs (the plant table's ``MODELS``)."""
+LAWS: dict[str, str] = {"brunovsky": "affine", "lagrange": "lagrange", "pid": "affine or lagrange"}
+"""Tracking law -> the plant model it needs (the plant table's ``MODELS``).  ``pid`` is the PD law
+of the plant's family (Brunovsky where the plant has an affine model and one joint, else Lagrange)
+plus an integral term."""
+
+ANTIWINDUP = ("none", "vlpi", "conditional", "limited", "tracking_a", "tracking_b", "modified_tracking")
+"""Anti-windup schemes of Sec. 1.2 for the PID law (``sx_antiwindup_kind``)."""
+
+
+def pid_base_law(plant: str) -> str:
+    """The PD law the PID law extends on ``plant``: ``"brunovsky"`` or ``"lagrange"`` (``sx_law_pid.c``)."""
+    pt = PLANT_TYPES[plant]
+    return "brunovsky" if ("affine" in pt.MODELS and pt.NJ == 1) else "lagrange"
 
 
 @dataclass
@@ -226,18 +267,26 @@ class Controller:
     fM: float = 0.0  # bound of the robust term (3.17)/(4.14)/(6.22)
     tauM: float = 0.0  # (4.14)
     open_loop: bool = False  # u = the plant's inverse dynamics along the reference
+    antiwindup: str = "none"  # PID only: the scheme of Sec. 1.2 (ANTIWINDUP)
+    Ki: list[float] = field(default_factory=lambda: [0.0])  # PID only: u_i' = Ki (y_d - y) + anti-windup
+    Tt: float = 1.0  # PID only: tracking time constant T_t (Figs. 1.3-1.5)
+    u_min: float = -5.0  # PID only: the controller's model of the command range (3.31)
+    u_max: float = 5.0  # PID only
 
     def validate(self, key: str, plant: str, nj: int) -> Errors:
         """Domain checks; the law must be available for ``plant``."""
         if self.law not in LAWS:
             return [([f"{key}.law"], f"{key}.law must be one of {', '.join(LAWS)}, got {self.law!r}")]
         ptype = PLANT_TYPES[plant]
-        ok = [lw for lw, m in LAWS.items() if m in ptype.MODELS and (lw != "brunovsky" or ptype.NJ == 1)]
+        ok = [lw for lw, m in LAWS.items() if m in ptype.MODELS and (lw != "brunovsky" or ptype.NJ == 1)] + ["pid"]
         if self.law not in ok:
             return [([f"{key}.law", "plant"],
                      f"{key}.law {self.law!r} is not available for plant {plant!r} (use {' or '.join(ok)})")]
         errs = _length(self.Kv, nj, f"{key}.Kv", f"one per joint of plant {plant!r}", also="plant")
-        if self.law == "brunovsky":
+        if self.law == "pid":
+            errs += self._validate_pid(key, nj)
+        base_law = pid_base_law(plant) if self.law == "pid" else self.law
+        if base_law == "brunovsky":
             errs += _length(self.lam, 2, f"{key}.lam", "K = [k1, 1] of (3.4)")
             if len(self.lam) == 2 and self.lam[1] != 1.0:
                 errs.append(([f"{key}.lam"], f"{key}.lam[1] must be 1 for the Brunovsky law (K = [k1, 1], (3.4)), "
@@ -248,6 +297,22 @@ class Controller:
         for nm in ("fM", "tauM"):
             if not getattr(self, nm) >= 0:
                 errs.append(([f"{key}.{nm}"], f"{key}.{nm} (robust-term bound) must be >= 0, got {getattr(self, nm)!r}"))
+        return errs
+
+    def _validate_pid(self, key: str, nj: int) -> Errors:
+        """The PID law's own fields (``sx_law_pid.c`` check)."""
+        errs: Errors = []
+        if self.antiwindup not in ANTIWINDUP:
+            errs.append(([f"{key}.antiwindup"], f"{key}.antiwindup must be one of {', '.join(ANTIWINDUP)}, "
+                         f"got {self.antiwindup!r}"))
+        errs += _length(self.Ki, nj, f"{key}.Ki", "one integral gain per joint", also="plant")
+        if isinstance(self.Ki, (list, tuple)) and not all(k >= 0 for k in self.Ki):
+            errs.append(([f"{key}.Ki"], f"{key}.Ki must be >= 0, got {list(self.Ki)!r}"))
+        if not (self.Tt > 0 and math.isfinite(self.Tt)):
+            errs.append(([f"{key}.Tt"], f"{key}.Tt (tracking time constant) must be > 0, got {self.Tt!r}"))
+        if not self.u_min < self.u_max:
+            errs.append(([f"{key}.u_min", f"{key}.u_max"],
+                         f"{key}.u_min must be < {key}.u_max, got {self.u_min!r} >= {self.u_max!r}"))
         return errs
 
 
@@ -498,9 +563,11 @@ class Sizes:
     nstate: int
     nref: int
     work_len: int
+    nlaw: int = 0
+    off_law: int = 0
 
 
-ACTUATOR_NSTATE = {"saturation": 0}
+ACTUATOR_NSTATE = {"saturation": 0, "deadzone": 0, "backlash": 1, "rate_limit": 2, "lock_in_place": 1}
 """Actuator kind -> state doubles per channel (mirror of the C ops tables)."""
 
 
@@ -518,7 +585,9 @@ def sizes(p: Params) -> Sizes:
     pt = p.plant_type
     nj, nx, nu, nfast = pt.NJ, pt.NX, pt.NU, pt.NFAST
     ny = 2 * nj
-    nxc = 4 if nfast else 0
+    nlaw = nj if p.controller.law == "pid" else 0  # the law's states (sx_law_ops.nstate)
+    off_law = nx + (4 if nfast else 0)
+    nxc = (4 if nfast else 0) + nlaw
     nact = ACTUATOR_NSTATE.get(p.actuator.kind, 0) * nu
     nw = (p.nn.n_hidden + 1) * nj
     nwf = p.nnf.n_hidden + 1 if nfast else 0
@@ -529,7 +598,7 @@ def sizes(p: Params) -> Sizes:
     work = nstate + 3 * off_W + (p.nn.n_hidden + 1) + (p.nnf.n_hidden + 1 if nfast else 0) + nact
     return Sizes(nj=nj, ny=ny, nx=nx, nu=nu, nfast=nfast, nxc=nxc, nact=nact, nn_in=2 * ny, nnf_in=9 if nfast else 0,
                  nw=nw, nwf=nwf, off_c=off_c, off_W=off_W, off_WF=off_WF, nrk=off_W, nstate=nstate, nref=3 * nj,
-                 work_len=work)
+                 work_len=work, nlaw=nlaw, off_law=off_law)
 
 
 def signal_width(p: Params) -> int:
@@ -537,7 +606,7 @@ def signal_width(p: Params) -> int:
     z = sizes(p)
     base = 1 + 3 * z.ny + 8 * z.nj + 1 + z.nw  # t, x xd e, r w v u tau delta nn_out tau_needed, ||W||, W
     fast = (3 * 4 + 3 * 2 + 7 + z.nwf) if z.nfast else 0
-    return base + fast
+    return base + fast + z.nlaw
 
 
 def max_bytes() -> int:

@@ -85,6 +85,9 @@ def catalogue(p: Params) -> list[SignalInfo]:
         SignalInfo("nn_W", "nn", "weights", tuple(f"W[{i},{k}]" for i in range(p.nn.n_hidden + 1) for k in range(nj)),
                    "1", "second-layer weights W, row-major [(L+1) x nj]"),
     ]
+    if p.controller.law == "pid":
+        out.append(SignalInfo("u_i", "controller", "u_i", tuple(f"u_i{i}" for i in j), tu,
+                              "PID integrator output u_i, after its anti-windup scheme (Sec. 1.2)"))
     if p.nfast:
         nwf = p.nnf.n_hidden + 1
         z = ("zeta1_1", "zeta1_2", "zeta2_1", "zeta2_2")
@@ -111,5 +114,7 @@ def catalogue(p: Params) -> list[SignalInfo]:
 
 
 SIGNAL_NAMES_BASE = ("x", "xd", "e", "r", "w", "v", "u", "tau", "delta", "tau_needed", "nn_out", "nn_wnorm", "nn_W")
+SIGNAL_NAMES_LAW = ("u_i",)
+"""Written only where the law has states (the PID law)."""
 SIGNAL_NAMES_FAST = ("zeta", "zeta_hat", "zeta_tilde", "xi_bar", "qf", "qf_dot", "w_F", "v_F", "u_F",
                      "tau_F", "delta_F", "nnf_out", "nnf_wnorm", "nnf_W")

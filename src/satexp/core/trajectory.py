@@ -77,6 +77,10 @@ def reference_rows(p: Params, t: np.ndarray | None = None) -> np.ndarray:
             out[:, j] = A * s
             out[:, nj + j] = A * w * c
             out[:, 2 * nj + j] = -A * w * w * s
+        elif ref.kind == "step":  # setpoint yd = amp_j for t >= 0 (Sec. 1.2's step response)
+            out[:, j] = ref.amp[j]
+            out[:, nj + j] = 0.0
+            out[:, 2 * nj + j] = 0.0
         elif ref.kind == "bangbang":
             y, yd, ydd = bangbang(t, ref.theta_f, ref.T)
             out[:, j], out[:, nj + j], out[:, 2 * nj + j] = y, yd, ydd

@@ -16,7 +16,7 @@ import numpy as np
 
 from ..core.params import Params
 from ..core.result import SimResult, divergence_message
-from ..core.signals import SIGNAL_NAMES_BASE, SIGNAL_NAMES_FAST, catalogue
+from ..core.signals import SIGNAL_NAMES_BASE, SIGNAL_NAMES_FAST, SIGNAL_NAMES_LAW, catalogue
 from ..core.weights import Weights
 
 try:  # the binding is built by `make`
@@ -238,7 +238,7 @@ class CoreSim:
             arr = buf[o : o + sz].reshape(sh)
             cols[info.name] = arr
             setattr(sig, info.name, _wptr(arr))
-        names = SIGNAL_NAMES_BASE + (SIGNAL_NAMES_FAST if z.nfast else ())
+        names = SIGNAL_NAMES_BASE + (SIGNAL_NAMES_FAST if z.nfast else ()) + (SIGNAL_NAMES_LAW if z.nlaw else ())
         assert set(cols) == set(names)
         tcol = buf[offsets[-1] : offsets[-1] + n]
         sig.t = _wptr(tcol)

@@ -4,8 +4,10 @@ from __future__ import annotations
 
 from types import ModuleType
 
-from . import actuators, law_brunovsky, law_lagrange, plant_flexible, plant_pendulum, plant_twolink
+from . import actuators, law_brunovsky, law_lagrange, law_pid, plant_flexible, plant_pendulum, plant_twolink
 
 PLANTS: dict[str, ModuleType] = {"pendulum": plant_pendulum, "twolink": plant_twolink, "flexible": plant_flexible}
-LAWS: dict[str, ModuleType] = {"brunovsky": law_brunovsky, "lagrange": law_lagrange}
-ACTUATORS: dict[str, type] = {"saturation": actuators.Saturation}
+LAWS: dict[str, ModuleType] = {"brunovsky": law_brunovsky, "lagrange": law_lagrange, "pid": law_pid}
+ACTUATORS: dict[str, type] = {"saturation": actuators.Saturation, "deadzone": actuators.Deadzone,
+                              "backlash": actuators.Backlash, "rate_limit": actuators.RateLimit,
+                              "lock_in_place": actuators.LockInPlace}

@@ -42,6 +42,7 @@ class Held:
     sigmaF: Vec = field(default_factory=list)
     uF: float = 0.0
     t: float = 0.0
+    law: Vec = field(default_factory=list)  # the law's held inputs (sim->h_law)
 
 
 @dataclass
@@ -77,6 +78,9 @@ def init(p: Params, w: Weights) -> Instance:
         s[z.off_c:z.off_c + 4] = [float(v) for v in p.fast.zeta_hat0]
         s[z.off_WF:z.off_WF + z.nwf] = w.WF0.ravel().tolist()
     s[z.off_W:z.off_W + z.nw] = w.W0.ravel().tolist()
+    law = LAWS[p.controller.law]
+    if z.nlaw:
+        s[z.off_law:z.off_law + z.nlaw] = law.init(p)
     inst = Instance(p=p, z=z, plant=plant, law=LAWS[p.controller.law], act=act,
                     V=w.V.ravel().tolist(), v0=w.v0.tolist(), VF=w.VF.ravel().tolist(), vF0=w.vF0.tolist(),
                     AS=fast.A_S(p) if z.nfast else [], KH=fast.KH(p) if z.nfast else [], s=s,
@@ -98,7 +102,11 @@ def output(inst: Instance, ref: Vec, k: int, held: Held) -> Signals:
     t = k * p.dt
     x = s[0:z.nx]
     tau_needed = inst.plant.inverse(p, t, ref)  # type: ignore[attr-defined]  # feasibility
-    lo = inst.law.output(p, inst.plant, x, ref)  # type: ignore[attr-defined]
+    if z.nlaw:  # a law with states reads them from the controller part (sx_law_ops)
+        lo = inst.law.output(p, inst.plant, x, ref, s[z.off_law:z.off_law + z.nlaw])  # type: ignore[attr-defined]
+        held.law = lo["held"]  # type: ignore[assignment]
+    else:
+        lo = inst.law.output(p, inst.plant, x, ref)  # type: ignore[attr-defined]
     W = s[z.off_W:z.off_WF]
     held.sigma, nn = comp_output(p.nn.on, inst.V, inst.v0, z.nn_in, p.nn.n_hidden, z.nj, W, lo["xnn"])  # type: ignore[arg-type]
     w = lo["w"]
@@ -124,6 +132,8 @@ def output(inst: Instance, ref: Vec, k: int, held: Held) -> Signals:
             out[key] = fo[key]  # type: ignore[assignment]
         out["nnf_wnorm"] = norm(WF) if p.nnf.on else inst.wfnorm0
         out["nnf_W"] = list(WF)
+    if z.nlaw:
+        out["u_i"] = lo["u_i"]  # type: ignore[assignment]
     return out
 
 
@@ -133,12 +143,16 @@ def derivative(inst: Instance, held: Held, t: float, y: Vec) -> Vec:
     ds = inst.plant.rhs(p, t, y[0:z.nx], held.u)  # type: ignore[attr-defined]
     if z.nfast:
         ds = ds + fast.rhs(p, inst.AS, y[z.off_c:z.off_c + 4], held.uest)
+    if z.nlaw:
+        ds = ds + inst.law.rhs(p, held.law, y[z.off_law:z.off_law + z.nlaw])  # type: ignore[attr-defined]
     return ds
 
 
 def advance(inst: Instance, held: Held, k: int) -> None:
     """One RK4 step of dt of every continuous state, then commit the actuator's state."""
     p, z, s = inst.p, inst.z, inst.s
+    if z.nlaw and hasattr(inst.law, "commit"):  # the law's discrete update, before the step
+        s[z.off_law:z.off_law + z.nlaw] = inst.law.commit(p, held.law, s[z.off_law:z.off_law + z.nlaw])  # type: ignore[attr-defined]
     dyn = rk4_step(lambda tt, y: derivative(inst, held, tt, y), k * p.dt, p.dt, s[0:z.nrk])
     W = s[z.off_W:z.off_WF]
     if p.nn.on:
