@@ -1,0 +1,195 @@
+"""The PID law and the anti-windup schemes of Sec. 1.2, against independent oracles.
+
+- windup: on a setpoint step that saturates the actuator (the ``step_*`` cases
+  of experiments/antiwindup.toml), plain PI overshoots and every scheme
+  overshoots less;
+- boundedness: on an infeasible setpoint (the actuator can never deliver the
+  holding torque, so the error never vanishes) the plain integrator grows
+  without bound and every scheme's integrator settles;
+- back-calculation (tracking_a, Fig. 1.4a) against a continuous-time
+  implementation written here with scipy ``solve_ivp`` (zero-order hold of
+  the PD part and the actuator output per sample), to 1e-6;
+- the C core against the reference engine, bit for bit, for every scheme on
+  every plant.
+"""
+
+from __future__ import annotations
+
+import re
+
+import numpy as np
+import pytest
+from conftest import require_core
+from scipy.integrate import solve_ivp
+
+from satexp.core import params
+from satexp.core.params import ANTIWINDUP, ParamError
+from satexp.core.weights import weights_for
+from satexp.engines import simulate
+from satexp.experiments import experiment_path, load_experiment
+
+SCHEMES = [s for s in ANTIWINDUP if s != "none"]
+
+
+def _c0(a: np.ndarray) -> np.ndarray:
+    """Column 0 of a signal (width-1 signals are 1-D)."""
+    return a.reshape(a.shape[0], -1)[:, 0]
+
+
+def _case(name: str, t_final: float | None = None) -> params.Params:
+    p = load_experiment("antiwindup").resolve(cases=[name])[name]
+    if t_final is not None:
+        p.t_final = t_final
+    return p
+
+
+def _overshoot(p: params.Params, x1: np.ndarray) -> float:
+    """max(0, max_t (y - y_d)) for a positive step (rad)."""
+    return float(max(0.0, np.max(x1 - p.reference.amp[0])))
+
+
+def test_plain_pi_winds_up_and_every_scheme_reduces_the_overshoot() -> None:
+    require_core()
+    base = _case("step_none")
+    assert base.reference.kind == "step" and base.reference.amp[0] > 0
+    plain = simulate(base, weights_for(base, 0), "c")
+    ov_plain = _overshoot(base, plain.signals["x"][:, 0])
+    # windup: the rise is saturated and the plain integrator overshoots by > 5 % of the step
+    assert np.mean(np.abs(plain.signals["tau"]) >= base.actuator.tau_max - 1e-12) > 0.05
+    assert ov_plain > 0.05 * base.reference.amp[0], ov_plain
+    for s in SCHEMES:
+        p = _case(f"step_{s}")
+        r = simulate(p, weights_for(p, 0), "c")
+        ov = _overshoot(p, r.signals["x"][:, 0])
+        assert ov < 0.9 * ov_plain, (s, ov, ov_plain)
+        # and the PID still reaches the setpoint (the integral supplies the holding torque)
+        assert abs(r.signals["e"][-1, 0]) < 0.02, (s, r.signals["e"][-1, 0])
+
+
+@pytest.mark.parametrize("scheme", SCHEMES)
+def test_every_integrator_stays_bounded_where_plain_pi_grows(scheme: str) -> None:
+    """Setpoint 1.2 rad needs 5 * 1.2^3 = 8.6 N m (3.30) against |tau| <= 3: e never vanishes."""
+    require_core()
+
+    def run(aw: str) -> tuple[np.ndarray, np.ndarray, params.Params]:
+        p = _case(f"step_{aw}", t_final=20.0)
+        p.reference.amp = [1.2]
+        r = simulate(p, weights_for(p, 0), "c")
+        assert r.status == "ok"
+        return r.t, _c0(r.signals["u_i"]), p
+
+    t, ui0, p = run("none")
+    q = t >= 0.75 * t[-1]
+    growth_plain = ui0[-1] - ui0[q][0]
+    # the plain integrator keeps integrating a non-vanishing error: Ki |e| T/4 and more
+    assert growth_plain > 0.5 * p.controller.Ki[0] * 0.1 * 5.0, growth_plain
+    _, ui, _ = run(scheme)
+    assert abs(ui[-1] - ui[q][0]) < 0.01, (scheme, ui[-1], ui[q][0])
+    assert np.max(np.abs(ui)) < np.max(np.abs(ui0)), scheme
+
+
+def _pendulum_oracle(p: params.Params, n: int) -> tuple[np.ndarray, np.ndarray]:
+    """Continuous-time pendulum (3.30) + tracking_a back-calculation integrator, solve_ivp per sample.
+
+    Written from the equations, not from the engines: e = x - x_d (3.3),
+    r = k1 e1 + e2 (3.4), Y_d = -y_d'' + k1 e2 (3.5), u_p = (-fhat - Y_d - Kv r)/g
+    (3.9) with fhat = 0, v = u_p + u_i, u = sat_c(v) (Fig. 1.4a), tau = sat(u) (1.1),
+    u_i' = Ki (y_d - y) + (sat_c(u_p + u_i) - (u_p + u_i))/T_t with u_p, y_d - y
+    and tau held over the sample.
+    """
+    c, pe, a = p.controller, p.pendulum, p.actuator
+    assert not c.fhat and p.reference.kind == "step" and a.slope == 1.0
+    k1, Kv, Ki, Tt = c.lam[0], c.Kv[0], c.Ki[0], c.Tt
+    yd = p.reference.amp[0]
+    sat_c = lambda v: min(max(v, c.u_min), c.u_max)  # noqa: E731
+    y = np.array([p.x0[0], p.x0[1], 0.0])
+    xs, uis = np.empty((n, 2)), np.empty(n)
+    for k in range(n):
+        xs[k], uis[k] = y[:2], y[2]
+        e1, e2 = y[0] - yd, y[1]
+        up = (-(k1 * e2) - Kv * (k1 * e1 + e2)) / pe.g
+        tau = min(max(sat_c(up + y[2]), a.tau_min), a.tau_max)
+        ei = -e1
+
+        def f(_t: float, z: np.ndarray, up: float = up, tau: float = tau, ei: float = ei) -> list[float]:
+            v = up + z[2]
+            return [z[1], -pe.a * z[0] ** 3 - pe.b * z[1] + pe.g * tau, Ki * ei + (sat_c(v) - v) / Tt]
+
+        sol = solve_ivp(f, (k * p.dt, (k + 1) * p.dt), y, method="DOP853", rtol=1e-11, atol=1e-12)
+        y = sol.y[:, -1]
+    return xs, uis
+
+
+def test_back_calculation_matches_a_continuous_time_oracle() -> None:
+    require_core()
+    p = _case("step_tracking_a", t_final=3.0)
+    r = simulate(p, weights_for(p, 0), "c")
+    xs, uis = _pendulum_oracle(p, r.n)
+    # the run saturates and the back-calculation is active for a good part of it
+    assert np.mean(np.abs(r.signals["tau"]) >= p.actuator.tau_max - 1e-12) > 0.05
+    np.testing.assert_allclose(r.signals["x"], xs, rtol=0, atol=1e-6)
+    np.testing.assert_allclose(_c0(r.signals["u_i"]), uis, rtol=0, atol=1e-6)
+
+
+def test_vlpi_keeps_the_variable_limit() -> None:
+    """Sec. 1.2 steps 3-4: while e > 0 the command never exceeds u_max, while e < 0 never below u_min."""
+    require_core()
+    p = _case("step_vlpi")
+    r = simulate(p, weights_for(p, 0), "c")
+    ei = -r.signals["e"][:, 0]
+    u = _c0(r.signals["u"])
+    c = p.controller
+    assert np.all(u[ei > 0] <= c.u_max + 1e-12)
+    assert np.all(u[ei < 0] >= c.u_min - 1e-12)
+
+
+def test_conditional_integrator_stops_while_saturated_with_the_same_sign() -> None:
+    require_core()
+    p = _case("step_conditional")
+    r = simulate(p, weights_for(p, 0), "c")
+    u, ui, ei = _c0(r.signals["u"]), _c0(r.signals["u_i"]), -r.signals["e"][:, 0]
+    c = p.controller
+    frozen = ((u > c.u_max) | (u < c.u_min)) & (ei * u > 0)
+    assert frozen.sum() > 10
+    k = np.flatnonzero(frozen[:-1])
+    np.testing.assert_array_equal(ui[k + 1], ui[k])
+
+
+ALL_PID = [(pl, s) for pl in ("pend", "step", "arm", "flex") for s in ANTIWINDUP]
+
+
+@pytest.mark.parametrize(("plant", "scheme"), ALL_PID, ids=[f"{a}-{b}" for a, b in ALL_PID])
+def test_c_matches_reference_bit_for_bit(plant: str, scheme: str) -> None:
+    require_core()
+    p = _case(f"{plant}_{scheme}", t_final=2.0)
+    w = weights_for(p, 0)
+    c, py = simulate(p, w, "c"), simulate(p, w, "python")
+    assert c.status == py.status == "ok"
+    assert set(c.signals) == set(py.signals) and "u_i" in c.signals
+    for k in c.signals:
+        np.testing.assert_array_equal(c.signals[k], py.signals[k], err_msg=k)
+
+
+def test_pid_parameters_are_validated() -> None:
+    p = _case("pend_none")
+    for field, val, key in (("antiwindup", "nope", "controller.antiwindup"), ("Tt", 0.0, "controller.Tt"),
+                            ("Ki", [-1.0], "controller.Ki"), ("u_min", 9.0, "controller.u_min")):
+        q = p.replace(controller={field: val})
+        with pytest.raises(ParamError, match=re.escape(key)):
+            q.validate()
+
+
+def test_antiwindup_spec_cites_every_parameter() -> None:
+    cite = re.compile(r"#.*(\(\d\.\d+\)|Sec\.|Appendix|ASSUMPTION|PD only|on only|open loop|\.\.\.)")
+    for name in ("antiwindup", "actuators"):
+        section = ""
+        for i, line in enumerate(experiment_path(name).read_text().splitlines(), 1):
+            s = line.strip()
+            if s.startswith("["):
+                section = s
+                continue
+            if not s or s.startswith("#") or "=" not in s:
+                continue
+            key = s.split("=", 1)[0].strip()
+            if section.startswith("[params") or (section.startswith("[case.") and key.startswith("params")):
+                assert cite.search(line), f"{name}.toml:{i}: no citation: {line}"
