@@ -8,7 +8,7 @@
   without bound and every scheme's integrator settles;
 - back-calculation (tracking_a, Fig. 1.4a) against a continuous-time
   implementation written here with scipy ``solve_ivp`` (zero-order hold of
-  the PD part and the actuator output per sample), to 1e-6;
+  the PD part and the actuator output per sample), to 1e-9 (measured: 1e-13);
 - the C core against the reference engine, bit for bit, for every scheme on
   every plant.
 """
@@ -127,8 +127,8 @@ def test_back_calculation_matches_a_continuous_time_oracle() -> None:
     xs, uis = _pendulum_oracle(p, r.n)
     # the run saturates and the back-calculation is active for a good part of it
     assert np.mean(np.abs(r.signals["tau"]) >= p.actuator.tau_max - 1e-12) > 0.05
-    np.testing.assert_allclose(r.signals["x"], xs, rtol=0, atol=1e-6)
-    np.testing.assert_allclose(_c0(r.signals["u_i"]), uis, rtol=0, atol=1e-6)
+    np.testing.assert_allclose(r.signals["x"], xs, rtol=0, atol=1e-9)
+    np.testing.assert_allclose(_c0(r.signals["u_i"]), uis, rtol=0, atol=1e-9)
 
 
 def test_vlpi_keeps_the_variable_limit() -> None:
