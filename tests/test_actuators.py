@@ -4,8 +4,8 @@ Oracles are the models' definitions evaluated by hand here: values at and
 around each breakpoint, the closed-form backlash hysteresis loop under a slow
 sine, the slew bound of the rate limit, and the exact hold of a locked
 actuator; the C block on its own (``sx_actuator_*``) and the reference block
-must give the same numbers, and every case of experiments/actuators.toml runs
-bit for bit on both engines.
+must give the same numbers (every case of experiments/actuators.toml runs bit
+for bit on both engines in tests/test_core_vs_reference.py).
 """
 
 from __future__ import annotations
@@ -152,21 +152,6 @@ def test_lock_in_place_standalone() -> None:
     k = t >= 0.0105
     assert np.all(tau[k] == tau[~k][-1])
     np.testing.assert_array_equal(tau[~k], np.clip(np.sin(100 * t[~k]) * 8, -5, 5))
-
-
-CASES = list(load_experiment("actuators").cases)
-
-
-@pytest.mark.parametrize("name", CASES)
-def test_every_actuator_case_runs_bit_for_bit_on_both_engines(name: str) -> None:
-    require_core()
-    p = load_experiment("actuators").resolve(cases=[name])[name]
-    p.t_final = 6.0  # past t_f of the lock-in-place cases
-    w = weights_for(p, 0)
-    c, py = simulate(p, w, "c"), simulate(p, w, "python")
-    assert c.status == py.status == "ok"
-    for k in c.signals:
-        np.testing.assert_array_equal(c.signals[k], py.signals[k], err_msg=k)
 
 
 @pytest.mark.parametrize(("kind", "field", "val"), [("deadzone", "dz_left", 1.0), ("deadzone", "dz_slope_right", 0.0),

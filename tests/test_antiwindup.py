@@ -9,8 +9,8 @@
 - back-calculation (tracking_a, Fig. 1.4a) against a continuous-time
   implementation written here with scipy ``solve_ivp`` (zero-order hold of
   the PD part and the actuator output per sample), to 1e-9 (measured: 1e-13);
-- the C core against the reference engine, bit for bit, for every scheme on
-  every plant.
+- (the C core against the reference engine, bit for bit, for every case of
+  experiments/antiwindup.toml: tests/test_core_vs_reference.py).
 """
 
 from __future__ import annotations
@@ -153,21 +153,6 @@ def test_conditional_integrator_stops_while_saturated_with_the_same_sign() -> No
     assert frozen.sum() > 10
     k = np.flatnonzero(frozen[:-1])
     np.testing.assert_array_equal(ui[k + 1], ui[k])
-
-
-ALL_PID = [(pl, s) for pl in ("pend", "step", "arm", "flex") for s in ANTIWINDUP]
-
-
-@pytest.mark.parametrize(("plant", "scheme"), ALL_PID, ids=[f"{a}-{b}" for a, b in ALL_PID])
-def test_c_matches_reference_bit_for_bit(plant: str, scheme: str) -> None:
-    require_core()
-    p = _case(f"{plant}_{scheme}", t_final=2.0)
-    w = weights_for(p, 0)
-    c, py = simulate(p, w, "c"), simulate(p, w, "python")
-    assert c.status == py.status == "ok"
-    assert set(c.signals) == set(py.signals) and "u_i" in c.signals
-    for k in c.signals:
-        np.testing.assert_array_equal(c.signals[k], py.signals[k], err_msg=k)
 
 
 def test_pid_parameters_are_validated() -> None:

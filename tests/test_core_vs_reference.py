@@ -26,13 +26,19 @@ def case(exp: str, name: str) -> params.Params:
 
 CASES = _spec_cases()
 SEEDS: list[int | str] = [0, 1, 2, 3, 4, "appendix"]
+# The comparison experiments (many cases, issue #8) run one seed and the first
+# SHORT_T seconds here (past the lock-in-place failure of experiments/actuators.toml).
+ONE_SEED = ("antiwindup", "actuators")
+SHORT_T = 6.0
+CASE_SEEDS = [(e, c, s) for e, c in CASES for s in (SEEDS[:1] if e in ONE_SEED else SEEDS)]
 
 
-@pytest.mark.parametrize("seed", SEEDS, ids=[str(s) for s in SEEDS])
-@pytest.mark.parametrize(("exp", "name"), CASES, ids=[f"{e}-{c}" for e, c in CASES])
+@pytest.mark.parametrize(("exp", "name", "seed"), CASE_SEEDS, ids=[f"{e}-{c}-{s}" for e, c, s in CASE_SEEDS])
 def test_c_matches_reference(exp: str, name: str, seed: int | str) -> None:
     require_core()
     p = case(exp, name)
+    if exp in ONE_SEED:
+        p.t_final = min(p.t_final, SHORT_T)
     w = weights_for(p, seed)
     c = simulate(p, w, "c")
     py = simulate(p, w, "python")
@@ -76,6 +82,8 @@ def test_every_plant_and_case_kind_is_covered() -> None:
         assert {p.nn.on for p in ps if p.plant == plant} == {False, True}
     assert any(p.controller.open_loop for p in ps)
     assert any(p.nnf.on for p in ps)
+    assert {p.controller.antiwindup for p in ps if p.controller.law == "pid"} == set(params.ANTIWINDUP)
+    assert {p.actuator.kind for p in ps} == set(params.ACTUATORS)
 
 
 @pytest.mark.parametrize("nn", [False, True])

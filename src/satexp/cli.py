@@ -355,8 +355,10 @@ def cmd_compare(args: argparse.Namespace) -> int:
 
     from .runs.store import METRICS_FILE, SPEC_FILE, read_json
 
+    if getattr(args, "rank", False):
+        return _compare_rank(args)
     if len(args.runs) < 2:
-        raise SatexpError("compare needs at least two runs (see `satexp compare --help`)")
+        raise SatexpError("compare needs at least two runs, or one with --rank (see `satexp compare --help`)")
     dirs = [_run_dir(args, r) for r in args.runs]
     mets = [read_json(d / METRICS_FILE).get("cases", {}) for d in dirs]
     specs = [read_json(d / SPEC_FILE) for d in dirs]
@@ -398,6 +400,33 @@ def cmd_compare(args: argparse.Namespace) -> int:
         con.print(t)
     else:
         con.print("parameters: identical")
+    return EXIT_OK
+
+
+def _compare_rank(args: argparse.Namespace) -> int:
+    """``satexp compare RUN --rank``: the cases of one run ranked within their groups."""
+    from rich.table import Table
+
+    from .experiments.metrics import RANK_KEYS, rank_cases
+    from .runs.store import METRICS_FILE, read_json
+
+    if len(args.runs) != 1:
+        raise SatexpError("compare --rank takes one run")
+    d = _run_dir(args, args.runs[0])
+    cases = {c: cd.get("metrics", {}) for c, cd in read_json(d / METRICS_FILE).get("cases", {}).items()}
+    keys = [k for k in RANK_KEYS if any(k in m for m in cases.values())]
+    if args.by not in keys:
+        raise SatexpError(f"--by {args.by}: not a metric of run {d.name} (has: {', '.join(keys)})")
+    con = _console()
+    for group, items in rank_cases(cases, args.by).items():
+        t = Table(title=_e(f"{d.name}: {group}, ranked by {args.by} (smaller is better)"))
+        t.add_column("#", justify="right")
+        t.add_column("case")
+        for k in keys:
+            t.add_column(k, justify="right")
+        for i, (c, m) in enumerate(items, 1):
+            t.add_row(str(i), _e(c), *["-" if m.get(k) is None else f"{m[k]:.4g}" for k in keys])
+        con.print(t)
     return EXIT_OK
 
 
@@ -537,8 +566,13 @@ def build_parser() -> argparse.ArgumentParser:
     p.set_defaults(func=cmd_show)
 
     p = sub.add_parser("compare", help="metrics of runs side by side", formatter_class=fmt,
-                       epilog="example:\n  satexp compare pendulum-s0-2025 pendulum-s1-2025")
-    p.add_argument("runs", nargs="+", metavar="RUN", help="two or more runs")
+                       epilog="example:\n  satexp compare pendulum-s0-2025 pendulum-s1-2025\n"
+                              "  satexp compare antiwindup-s0-2025 --rank --by overshoot")
+    p.add_argument("runs", nargs="+", metavar="RUN", help="two or more runs (one with --rank)")
+    p.add_argument("--rank", action="store_true",
+                   help="rank the cases of one run within their groups (case name up to the first '_') "
+                        "by RMS error, peak error, time saturated and windup (peak |u_i|, overshoot)")
+    p.add_argument("--by", default="e_rms", help="ranking metric with --rank (default e_rms)")
     _runs_dir_arg(p)
     p.set_defaults(func=cmd_compare)
 

@@ -21,6 +21,16 @@ be queried in the registry (``satexp runs --where 'nn.e1_rms<0.05'``):
     RMS and max |q_f| of each flexible mode.
 ``tau_F_sat_frac``, ``WF_norm_final``, ``WF_norm_max`` (flexible link)
     Fast actuator output at a limit; final and max ||W_F||_F.
+``e_rms``, ``e_max``
+    RMS and max |e| over every position-error component pooled (the ranking
+    keys of ``satexp compare RUN --rank``).
+``t_sat``
+    Time [s] with any actuator output at a limit (``sat_frac`` x duration).
+``u_i_max`` (PID law)
+    Peak |u_i| of the integrators: the windup measure (Sec. 1.2).
+``overshoot`` (step reference)
+    max(0, max_t s_j (q_j - y_d,j)) over the joints, s_j the sign of the step
+    from x0: how far past the setpoint the response goes [rad].
 ``t_end``, ``n_samples``
     Time of the last sample computed, number of samples.
 """
@@ -127,6 +137,19 @@ def case_metrics(p: Params, res: SimResult) -> dict[str, float]:
         m[f"{lab}_sat_frac"] = float(np.mean(lim)) if n else math.nan
         m[f"{lab}_sq_int"] = trapezoid(tau[:, j] ** 2, t)
     m["sat_frac"] = float(np.mean(any_lim)) if n else math.nan
+    m["t_sat"] = float(np.sum(any_lim)) * p.dt
+    pos = e[:, : p.nj]
+    m["e_rms"] = rms(pos.reshape(-1))
+    m["e_max"] = max_abs(pos.reshape(-1))
+    if "u_i" in sig:
+        m["u_i_max"] = max_abs(np.asarray(sig["u_i"]).reshape(-1))
+    if p.reference.kind == "step":
+        x = _cols(sig["x"])
+        ov = [0.0]
+        for j in range(p.nj):
+            s_j = math.copysign(1.0, p.reference.amp[j] - p.x0[j])
+            ov.append(float(np.max(s_j * (x[:, j] - p.reference.amp[j]))) if n else math.nan)
+        m["overshoot"] = max(ov)
     for j, lab in enumerate(labels["u"]):
         m[f"{lab}_sq_int"] = trapezoid(u[:, j] ** 2, t)
 
@@ -145,6 +168,46 @@ def case_metrics(p: Params, res: SimResult) -> dict[str, float]:
         m["WF_norm_final"] = float(wf[-1]) if n else math.nan
         m["WF_norm_max"] = float(np.max(wf)) if n else math.nan
     return m
+
+
+RANK_KEYS = ("e_rms", "e_max", "t_sat", "u_i_max", "overshoot")
+"""The columns of a ranking (``satexp compare RUN --rank``)."""
+
+
+def case_group(name: str) -> str:
+    """The group a case is ranked in: its name up to the first ``_`` (``pend_vlpi`` -> ``pend``).
+
+    The comparison experiments (antiwindup, actuators) name their cases
+    ``<group>_<variant>`` so that only cases on the same plant, reference and
+    actuator are ranked against each other.
+    """
+    return name.split("_", 1)[0]
+
+
+def rank_cases(cases: dict[str, dict[str, float | None]], by: str = "e_rms") -> dict[str, list[tuple[str, dict[str, float | None]]]]:
+    """Rank the cases of one run within their groups, best (smallest ``by``) first.
+
+    Parameters
+    ----------
+    cases : dict of str to dict
+        Case name -> its metrics (as in metrics.json; None for undefined).
+    by : str
+        The metric to sort on (smaller is better); cases without it go last.
+
+    Returns
+    -------
+    dict of str to list of (case, metrics)
+        Group -> its cases in rank order, groups in first-appearance order.
+    """
+    groups: dict[str, list[tuple[str, dict[str, float | None]]]] = {}
+    for name, m in cases.items():
+        groups.setdefault(case_group(name), []).append((name, m))
+
+    def key(item: tuple[str, dict[str, float | None]]) -> tuple[int, float]:
+        v = item[1].get(by)
+        return (1, 0.0) if v is None or not math.isfinite(v) else (0, float(v))
+
+    return {g: sorted(items, key=key) for g, items in groups.items()}
 
 
 def jsonable(m: dict[str, float]) -> dict[str, float | None]:
