@@ -178,3 +178,29 @@ def test_antiwindup_spec_cites_every_parameter() -> None:
             key = s.split("=", 1)[0].strip()
             if section.startswith("[params") or (section.startswith("[case.") and key.startswith("params")):
                 assert cite.search(line), f"{name}.toml:{i}: no citation: {line}"
+
+
+def test_windup_metrics_and_ranking(tmp_path, capsys) -> None:  # type: ignore[no-untyped-def]
+    """overshoot and u_i_max recomputed here from the signals; `compare RUN --rank` orders each group."""
+    require_core()
+    from satexp import cli
+    from satexp.core.signals import catalogue
+    from satexp.experiments.metrics import case_metrics, rank_cases
+
+    p = _case("step_none")
+    r = simulate(p, weights_for(p, 0), "c")
+    m = case_metrics(p, r)
+    assert {s.name for s in catalogue(p)} >= {"u_i"}
+    assert m["overshoot"] == pytest.approx(float(np.max(r.signals["x"][:, 0])) - 0.8, abs=0)
+    assert m["u_i_max"] == float(np.max(np.abs(r.signals["u_i"])))
+    assert m["t_sat"] == pytest.approx(np.sum(np.abs(r.signals["tau"]) >= 3.0 - 1e-9) * p.dt)
+    ranked = rank_cases({"a_x": {"e_rms": 2.0}, "b_y": {"e_rms": 1.0}, "a_z": {"e_rms": 1.0}, "a_w": {"e_rms": None}})
+    assert list(ranked) == ["a", "b"] and [c for c, _ in ranked["a"]] == ["a_z", "a_x", "a_w"]
+    runs = str(tmp_path / "runs")
+    assert cli.main(["run", "antiwindup", "--case", "step_none", "--case", "step_vlpi", "--no-record",
+                     "--runs-dir", runs]) == 0
+    capsys.readouterr()
+    assert cli.main(["compare", "latest", "--rank", "--by", "overshoot", "--runs-dir", runs]) == 0
+    out = capsys.readouterr().out
+    assert out.index("step_vlpi") < out.index("step_none")  # VLPI: no overshoot
+    assert cli.main(["compare", "latest", "--rank", "--by", "nope", "--runs-dir", runs]) != 0
