@@ -1,6 +1,8 @@
 """Benchmark of the simulation core (issue 2): C engine vs numpy reference vs python-control.
 
-Run: ``python benchmarks/bench_core.py`` (after ``make``).  Everything is timed
+Run: ``python benchmarks/bench_core.py`` (after ``make``); ``--blocks`` runs only
+the section of issue 8 (each PID anti-windup scheme and actuator model against
+the PD loop on the same plant).  Everything is timed
 side by side in one process; ratios are what to read, not absolute times.
 
 Goals:
@@ -146,5 +148,35 @@ def main() -> None:
     print(f"(C end-to-end per step incl. Python setup: {t_c / n * 1e6:.3f} us)")
 
 
+def blocks() -> None:
+    """Issue 8: cost per step of each PID anti-windup scheme and each actuator model, against the
+    PD loop on the same plant (sx_sim_run alone, the experiments' cases, 20 s at dt = 1e-3)."""
+    from satexp.experiments import load_experiment
+
+    aw = load_experiment("antiwindup")
+    act = load_experiment("actuators")
+    print(f"{'plant':10s} {'block':28s} {'per step':>10s} {'vs PD':>8s}")
+    for plant, spec, names in (
+        ("pendulum", aw, ["pend_pd"] + [f"pend_{s}" for s in params.ANTIWINDUP]),
+        ("twolink", aw, ["arm_pd"] + [f"arm_{s}" for s in params.ANTIWINDUP]),
+        ("flexible", aw, ["flex_pd"] + [f"flex_{s}" for s in params.ANTIWINDUP]),
+        ("pendulum", act, [f"pend-{a}_pd" for a in ("sat", "deadzone", "backlash", "rate", "lock")]),
+    ):
+        cases = spec.resolve(cases=names)
+        t_pd = 0.0
+        for i, name in enumerate(names):
+            p = cases[name]
+            p.t_final = 20.0
+            t = bare_run_time(p, repeat=30) / p.n_samples
+            if i == 0:
+                t_pd = t
+            label = (f"PID {p.controller.antiwindup}" if p.controller.law == "pid"
+                     else f"PD, actuator {p.actuator.kind}")
+            print(f"{plant:10s} {label:28s} {t * 1e9:8.1f}ns {t / t_pd:7.2f}x")
+
+
 if __name__ == "__main__":
-    main()
+    if "--blocks" not in sys.argv:
+        main()
+        print()
+    blocks()
