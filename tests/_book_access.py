@@ -91,6 +91,14 @@ FIELD: dict[str, str] = {
     "tau_max": "actuator.tau_max",
     "tau_min": "actuator.tau_min",
     "slope": "actuator.slope",
+    # other actuator models (Sec. 1.1, 3.4, 7.2; issue #8)
+    "dz_right": "actuator.dz_right",
+    "dz_left": "actuator.dz_left",
+    "dz_slope_right": "actuator.dz_slope_right",
+    "dz_slope_left": "actuator.dz_slope_left",
+    "backlash": "actuator.backlash",
+    "rate": "actuator.rate",
+    "t_fail": "actuator.t_fail",
     # desired trajectory
     "ref_kind": "reference.kind",
     "ref_amp": "reference.amp",
@@ -131,6 +139,12 @@ FIELD: dict[str, str] = {
     "robust": "controller.robust",
     "fM": "controller.fM",
     "tauM": "controller.tauM",
+    # PID law and its anti-windup scheme (Sec. 1.2; issue #8)
+    "antiwindup": "controller.antiwindup",
+    "Ki": "controller.Ki",
+    "Tt": "controller.Tt",
+    "u_min": "controller.u_min",
+    "u_max": "controller.u_max",
     # NN (NN_R)
     "nn_on": "nn.on",
     "nn_emod": "nn.emod",

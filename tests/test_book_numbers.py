@@ -50,6 +50,10 @@ NOT_TWOLINK = {name: NA("two-link arm (4.25), (4.27) only") for name in ("m1", "
 SINE_ONLY = {name: NA("used by reference kind 'sine' only") for name in ("ref_amp", "ref_omega", "ref_phase")}
 BANGBANG_ONLY = {name: NA("used by reference kind 'bangbang' only") for name in ("ref_theta_f", "ref_T")}
 EVERYWHERE_NA = {"bound": NA("numerical divergence guard of the engines, not a number of the text")}
+NOT_PID = {name: NA("PID law only (Sec. 1.2, experiments/antiwindup.toml)")
+           for name in ("antiwindup", "Ki", "Tt", "u_min", "u_max")}
+SATURATION_ONLY = {name: NA("used by the other actuator models only (Sec. 3.4, 7.2)")
+                   for name in ("dz_right", "dz_left", "dz_slope_right", "dz_slope_left", "backlash", "rate", "t_fail")}
 
 HORIZON_20 = ("ASSUMPTION: the text states no simulated time; 20 s is assumed "
               "(docs/fidelity.md 'Horizons', the spec's [experiment].assumptions)")
@@ -88,7 +92,7 @@ PENDULUM_ALL: dict[str, Any] = {
     "nj": B(1, "Sec. 3.5: one output neuron; SISO plant (3.1)"),
     "fast_on": B(False, "no fast subsystem outside Ch. 6"),
     "nnf_on": B(False, "no NN_F outside Ch. 6"),
-    **NOT_FLEXIBLE, **NOT_TWOLINK, **BANGBANG_ONLY, **EVERYWHERE_NA,
+    **NOT_FLEXIBLE, **NOT_TWOLINK, **BANGBANG_ONLY, **EVERYWHERE_NA, **NOT_PID, **SATURATION_ONLY,
 }
 
 # ------------------------------------------------------------------ two-link
@@ -129,7 +133,7 @@ TWOLINK_ALL: dict[str, Any] = {
     "nj": B(2, "Sec. 4.4: two output neurons, two joints"),
     "fast_on": B(False, "no fast subsystem outside Ch. 6"),
     "nnf_on": B(False, "no NN_F outside Ch. 6"),
-    **NOT_FLEXIBLE, **NOT_PENDULUM, **BANGBANG_ONLY, **EVERYWHERE_NA,
+    **NOT_FLEXIBLE, **NOT_PENDULUM, **BANGBANG_ONLY, **EVERYWHERE_NA, **NOT_PID, **SATURATION_ONLY,
 }
 
 # --------------------------------------------------------- flexible (common)
@@ -173,7 +177,7 @@ FLEX_ALL: dict[str, Any] = {
                 dev="Sec. 6.6 says NN_F has four input neurons; Appendix A's 9 inputs are used "
                     "(docs/fidelity.md 'NN_F input')"),
     "nj": B(1, "Sec. 6.6: one output neuron; a single link"),
-    **NOT_PENDULUM, **NOT_TWOLINK, **EVERYWHERE_NA,
+    **NOT_PENDULUM, **NOT_TWOLINK, **EVERYWHERE_NA, **NOT_PID, **SATURATION_ONLY,
 }
 TEXT_KF = [-0.01085, 0.1223, 0.0047, 0.0474]
 APPENDIX_KF = [-0.18479716427186, 1.12229191902755, 0.04679366635748, 0.47433958126960]
@@ -332,6 +336,85 @@ BOOK: dict[str, dict[str, dict[str, Any]]] = {
     "flexible_sine": FLEX_SINE,
     "flexible_accel": FLEX_ACCEL,
 }
+
+
+# ------------------------------------------- the comparison experiments (issue #8)
+# Their plants, gains and NN numbers are the text's (the tables above, reused);
+# what the text does not give is marked ASSUMPTION and recomputed here from the
+# book's numbers by the rule the spec states, not copied from the spec.
+HORIZON_10 = "ASSUMPTION: 10 s horizon on every plant (the spec's [experiment].assumptions)"
+TUNING = ("ASSUMPTION: Ki = Kp/Ti, Ti = 4 Td, Tt = sqrt(Ti Td), Kp = Kv k1, Td = 1/k1 from the text's PD gains "
+          "(docs/fidelity.md Sec. 5.1)")
+LIMITS_KNOWN = "ASSUMPTION: the classical schemes are told the actuator limits (docs/fidelity.md Sec. 5.1)"
+PID_INACTIVE = {name: NA("PID law only; inactive in the PD / NN cases") for name in ("antiwindup", "Ki", "Tt")}
+
+
+def _pid_book(kv: float, k1: float, nj: int, lim: float, lim_cite: str) -> dict[str, Any]:
+    kp, td = kv * k1, 1.0 / k1
+    ti = 4.0 * td
+    return {"Ki": B([kp / ti] * nj, f"Sec. 1.2 (no gains); Kv = {kv}, k1 = {k1} of the text", dev=TUNING),
+            "Tt": B(math.sqrt(ti * td), "Sec. 1.2: tracking time constant (no value)", dev=TUNING),
+            "u_max": B(lim, lim_cite, dev=LIMITS_KNOWN), "u_min": B(-lim, lim_cite, dev=LIMITS_KNOWN)}
+
+
+STEP_DEV = ("ASSUMPTION: setpoint case of Sec. 1.2 (no numbers in the text): step 0.8 rad, no model, limits "
+            "tightened to 3 N m (docs/fidelity.md Sec. 5.1)")
+STEP = {"ref_kind": B("step", "Sec. 1.2: step response", dev=STEP_DEV),
+        "ref_amp": B([0.8], "Sec. 1.2 (no numbers)", dev=STEP_DEV),
+        "ref_omega": NA("used by reference kind 'sine' only"), "ref_phase": NA("used by reference kind 'sine' only"),
+        "fhat": B(False, "Sec. 3.5 has f^ = f", dev=STEP_DEV),
+        "tau_max": B(3.0, "(3.31) has 5", dev=STEP_DEV), "tau_min": B(-3.0, "(3.31) has -5", dev=STEP_DEV)}
+AW_GROUPS = {  # group -> (pd case of the text, nn case of the text, overrides, Kv, k1, nj, limit, its cite)
+    "pend": (BOOK["pendulum"]["pd"], BOOK["pendulum"]["nn"], {}, 10.0, 2.0, 1, 5.0, "(3.31)"),
+    "step": (BOOK["pendulum"]["pd"], BOOK["pendulum"]["nn"], STEP, 10.0, 2.0, 1, 3.0, "the tightened limit"),
+    "arm": (BOOK["twolink"]["pd"], BOOK["twolink"]["nn"], {}, 500.0, 10.0, 2, 10.0, "(4.26)"),
+    "flex": (FLEX_SINE["pd"], FLEX_SINE["nn"], {}, 12.0, 1.0, 1, 2.5, "(6.47)"),
+}
+ANTIWINDUP_SCHEMES = ("none", "vlpi", "conditional", "limited", "tracking_a", "tracking_b", "modified_tracking")
+ANTIWINDUP_BOOK: dict[str, dict[str, Any]] = {}
+for _g, (_pd, _nn, _over, _kv, _k1, _nj, _lim, _lc) in AW_GROUPS.items():
+    _common = {"t_final": B(10.0, "Secs. 3.5/4.4/6.6 use 20 s / 18 s", dev=HORIZON_10),
+               **_pid_book(_kv, _k1, _nj, _lim, _lc), **_over}
+    ANTIWINDUP_BOOK[f"{_g}_pd"] = {**_pd, **_common, **PID_INACTIVE}
+    ANTIWINDUP_BOOK[f"{_g}_nn"] = {**_nn, **_common, **PID_INACTIVE}
+    for _s in ANTIWINDUP_SCHEMES:
+        ANTIWINDUP_BOOK[f"{_g}_{_s}"] = {
+            **_pd, **_common,
+            "law": B("pid", "Sec. 1.2: PID = the text's PD law plus an integral term (docs/fidelity.md Sec. 5.1)"),
+            "antiwindup": B(_s, "Sec. 1.2 (Figs. 1.3-1.5)")}
+
+ACT_DEV = "ASSUMPTION: the text gives no numbers for this actuator model (the spec's assumptions)"
+
+
+def _act_book(kind: str, lim: float) -> dict[str, Any]:
+    na = {k: NA(f"not used by actuator kind {kind!r}") for k in SATURATION_ONLY}
+    if kind == "sat":
+        return na
+    if kind == "gain":
+        return {**na, "slope": B(0.5, "(1.1): slope m; the text simulates m = 1 only", dev=ACT_DEV)}
+    if kind == "deadzone":
+        return {**na, "act_kind": B("deadzone", "Sec. 3.4, 7.2: dead zone", dev=ACT_DEV),
+                "dz_right": B(lim / 10, "10 % of tau_max", dev=ACT_DEV), "dz_left": B(-lim / 10, "", dev=ACT_DEV),
+                "dz_slope_right": B(1.0, "unit slope", dev=ACT_DEV), "dz_slope_left": B(1.0, "", dev=ACT_DEV)}
+    if kind == "backlash":
+        return {**na, "act_kind": B("backlash", "Sec. 3.4, 7.2: backlash", dev=ACT_DEV),
+                "backlash": B(lim / 10, "10 % of tau_max", dev=ACT_DEV)}
+    if kind == "rate":
+        return {**na, "act_kind": B("rate_limit", "Sec. 1.1: 'the magnitude and the rate'", dev=ACT_DEV),
+                "rate": B(2 * lim, "full range in one second", dev=ACT_DEV)}
+    return {**na, "act_kind": B("lock_in_place", "Sec. 7.2: lock-in-place failures", dev=ACT_DEV),
+            "t_fail": B(5.0, "failure at 5 s", dev=ACT_DEV)}
+
+
+ACTUATORS_BOOK: dict[str, dict[str, Any]] = {}
+for _g, (_pd, _nn, _lim) in {"pend": (BOOK["pendulum"]["pd"], BOOK["pendulum"]["nn"], 5.0),
+                             "flex": (FLEX_SINE["pd"], FLEX_SINE["nn"], 2.5)}.items():
+    for _a in ("sat", "gain", "deadzone", "backlash", "rate", "lock"):
+        _common = {"t_final": B(10.0, "Secs. 3.5/6.6 use 20 s / 18 s", dev=HORIZON_10), **_act_book(_a, _lim)}
+        ACTUATORS_BOOK[f"{_g}-{_a}_pd"] = {**_pd, **_common}
+        ACTUATORS_BOOK[f"{_g}-{_a}_nn"] = {**_nn, **_common}
+BOOK["antiwindup"] = ANTIWINDUP_BOOK
+BOOK["actuators"] = ACTUATORS_BOOK
 
 
 # ---------------------------------------------------------------- comparison
