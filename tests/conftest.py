@@ -41,6 +41,11 @@ def assert_signals_close(a: SimResult, b: SimResult, tol: float = 1e-9) -> None:
     assert set(a.signals) == set(b.signals)
     for name in sorted(a.signals):
         x, y = a.signals[name], b.signals[name]
+        if tol == 0.0 and x.shape == y.shape and x.tobytes() != y.tobytes():  # bit for bit (sign of 0, NaN)
+            xr, yr = x.reshape(x.shape[0], -1), y.reshape(y.shape[0], -1)
+            k, j = np.argwhere(xr.view(np.uint64) != yr.view(np.uint64))[0]
+            pytest.fail(f"signal {name}[{j}] differs in its bits at t = {a.t[k]:.4f} s: "
+                        f"{a.engine} = {xr[k, j]!r}, {b.engine} = {yr[k, j]!r}")
         assert x.shape == y.shape, f"{name}: shapes {x.shape} vs {y.shape}"
         scale = max(float(np.max(np.abs(x))) if x.size else 0.0, 1.0)
         err = np.abs(x - y).reshape(x.shape[0], -1)

@@ -1,5 +1,5 @@
 """C core against the numpy reference: every plant, every case, seeds 0-4 and the
-Appendix A initialiser, over the whole horizon; every signal within 1e-9."""
+Appendix A initialiser, over the whole horizon; every signal bit for bit."""
 
 from __future__ import annotations
 
@@ -44,9 +44,9 @@ def test_c_matches_reference(exp: str, name: str, seed: int | str) -> None:
     py = simulate(p, w, "python")
     assert c.status == "ok", c.message
     assert c.n == p.n_samples
-    assert_signals_close(c, py, tol=1e-9)
+    assert_signals_close(c, py, tol=0.0)  # bit for bit: the same IEEE-754 operations in the same order
     for k in c.weights_final:
-        np.testing.assert_allclose(c.weights_final[k], py.weights_final[k], rtol=0, atol=1e-9)
+        np.testing.assert_array_equal(c.weights_final[k], py.weights_final[k])
 
 
 def test_nn_actually_learns() -> None:
@@ -97,6 +97,6 @@ def test_flexible_slow_loop_in_the_texts_form(nn: bool, open_loop: bool) -> None
     w = weights_for(p, 2)
     c, py = simulate(p, w, "c"), simulate(p, w, "python")
     assert c.status == "ok", c.message
-    assert_signals_close(c, py, tol=1e-9)
+    assert_signals_close(c, py, tol=0.0)
     if nn and not open_loop:
         assert c.signals["nn_wnorm"][-1] > 0

@@ -850,7 +850,7 @@ def build_parser() -> argparse.ArgumentParser:
                               "  satexp run twolink --seeds 0:10 --no-record   # seeds 0..9, ten runs\n"
                               "  satexp run pendulum --set nn.S=10 --set t_final=5\n"
                               "  satexp run pendulum --set case.nn.nn.S=10     # one case only\n"
-                              "  satexp run pendulum --set 'Kv=[12]' --engine python\n"
+                              "  satexp run pendulum --set 'controller.Kv=[12]' --engine python\n"
                               "  satexp run flexible_sine --spawn             # watch it in a viewer too\n"
                               "  satexp run twolink --connect rerun+http://10.0.0.5:9876/proxy\n\n"
                               "--set values are TOML values (numbers, true/false, [lists], \"strings\"; "
@@ -879,7 +879,7 @@ def build_parser() -> argparse.ArgumentParser:
                               "  satexp runs --where 'sat_frac>0.1' --show W_norm_final\n\n"
                               "--where KEY OP VALUE, OP one of < <= > >= = !=; KEY a run column (status, seed, "
                               "engine, experiment), a metric or parameter of any case (e1_rms, nn.S) or of one "
-                              "case (nn.e1_rms, pd.Kv[0]).")
+                              "case (nn.e1_rms, pd.controller.Kv[0]).")
     p.add_argument("experiment", nargs="?", help="only this experiment")
     p.add_argument("--where", action="append", metavar="COND", help="filter, e.g. 'nn.e1_rms<0.05' (repeatable)")
     p.add_argument("--show", action="append", metavar="KEY", help="also show this metric (repeatable)")
@@ -960,7 +960,7 @@ def build_parser() -> argparse.ArgumentParser:
                                    "resumes it (finished runs are skipped).",
                        epilog="examples:\n"
                               "  satexp sweep flexible_sine --seeds 0:1000 --case nn --record none\n"
-                              "  satexp sweep pendulum --seeds 0:4 --grid nn.S=5,10 --grid 'Kv=[5],[10],[20]'\n"
+                              "  satexp sweep pendulum --seeds 0:4 --grid nn.S=5,10 --grid 'controller.Kv=[5],[10],[20]'\n"
                               "  satexp sweep pendulum --seeds 0:50 --executor dask --workers 4\n"
                               "  satexp sweep pendulum --seeds 0:50 --executor dask://10.0.0.5:8786\n"
                               "  satexp sweep pendulum --seeds 0:50 --executor tls://10.0.0.5:8786 "

@@ -371,12 +371,24 @@ def _hints(cls: type) -> dict[str, Any]:
     return {k: v for k, v in typing.get_type_hints(cls).items() if names is None or k in names}
 
 
+def _nested_homes(k: str, cls: type = Params) -> list[str]:
+    """Where a field named ``k`` lives one level down (``Kv`` -> ``controller.Kv``), for the flat names of old specs."""
+    out = []
+    for f in dataclasses.fields(cls):
+        sub = _hints(cls).get(f.name)
+        if isinstance(sub, type) and dataclasses.is_dataclass(sub) and k in {g.name for g in dataclasses.fields(sub)}:
+            out.append(f"{f.name}.{k}")
+    return out
+
+
 def _unknown(where: str, key: str, k: str, allowed: list[str], what: str) -> SpecError:
     full = f"{key}.{k}" if key else k
     import difflib
 
+    homes = _nested_homes(k) if what in ("Params", "[params]") or what.endswith(".params]") else []
     close = difflib.get_close_matches(k, allowed, n=1)
-    hint = f"; did you mean {close[0]!r}?" if close else ""
+    hint = (f"; the parameters are nested per block: did you mean {' or '.join(repr(h) for h in homes)}?" if homes
+            else f"; did you mean {close[0]!r}?" if close else "")
     shown = ", ".join(allowed) if len(allowed) <= 12 else ", ".join(allowed[:12]) + ", ..."
     return SpecError(where, full, f"unknown key {k!r} in {what} (expected one of: {shown}){hint}")
 

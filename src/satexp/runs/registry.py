@@ -146,7 +146,7 @@ def _flatten(prefix: str, v: Any, out: dict[str, Any]) -> None:
 
 
 def flatten_params(d: dict[str, Any]) -> dict[str, Any]:
-    """Params dict -> flat ``{"nn.S": 5.0, "Kv": "[10.0]", "Kv[0]": 10.0, ...}``."""
+    """Params dict -> flat ``{"nn.S": 5.0, "controller.Kv": "[10.0]", "controller.Kv[0]": 10.0, ...}``."""
     out: dict[str, Any] = {}
     _flatten("", d, out)
     return out
