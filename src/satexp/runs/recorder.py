@@ -36,23 +36,40 @@ class RecorderProcess:
         self._proc.start()
         child.close()
 
-    def record(self, path: Path, run_id: str, req: Any, out: Any) -> None:
-        """Write ``path`` in the recorder process; returns when the file is complete.
+    def submit(self, path: Path, run_id: str, req: Any, out: Any) -> None:
+        """Hand the computed run to the recorder; it writes ``path`` while the caller goes on.
+
+        Raises
+        ------
+        RecorderGone
+            The process is not there: the caller records in-process.
+        """
+        try:
+            self._conn.send((path, run_id, req, out))
+        except (OSError, ValueError) as e:
+            raise RecorderGone(str(e)) from None
+
+    def wait(self) -> None:
+        """Return when the file of the last :meth:`submit` is complete.
 
         Raises
         ------
         SatexpError
             The recording failed (one line).
         RecorderGone
-            The process is not there: the caller records in-process.
+            The process died: the caller records in-process.
         """
         try:
-            self._conn.send((path, run_id, req, out))
             err = self._conn.recv()
         except (EOFError, OSError, ValueError) as e:
             raise RecorderGone(str(e)) from None
         if err:
             raise SatexpError(err)
+
+    def record(self, path: Path, run_id: str, req: Any, out: Any) -> None:
+        """:meth:`submit`, then :meth:`wait`."""
+        self.submit(path, run_id, req, out)
+        self.wait()
 
     def close(self) -> None:
         """Stop the process (it also exits by itself when this one does)."""

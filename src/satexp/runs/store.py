@@ -148,6 +148,16 @@ def store(run_dir: Path, run_id: str, req: RunRequest, out: RunOutput, started: 
     order spec, weights, signals, metrics, env; the registry row is
     committed after them by the caller.
     """
+    rrd = run_dir / f"{run_id}.rrd"
+    submitted = False
+    if record and out.cases and recorder is not None:  # the recorder writes the .rrd while this writes the rest
+        from .recorder import RecorderGone
+
+        try:
+            recorder.submit(rrd, run_id, req, out)
+            submitted = True
+        except RecorderGone:
+            pass
     spec = req.spec_dict()
     spec["run_id"] = run_id
     spec.update(extra_spec or {})
@@ -168,16 +178,15 @@ def store(run_dir: Path, run_id: str, req: RunRequest, out: RunOutput, started: 
     _write_json(run_dir / METRICS_FILE, doc)
     _write_json(run_dir / ENV_FILE, envinfo.collect(started, None, out.status, argv))
     if record and out.cases:
-        path = run_dir / f"{run_id}.rrd"
-        if recorder is not None:
+        if submitted:
             from .recorder import RecorderGone
 
             try:
-                recorder.record(path, run_id, req, out)
+                recorder.wait()  # the registry row is committed only after the file is complete
                 return doc
             except RecorderGone:
                 pass  # record here instead
-        record_to(path, run_id, req, out)
+        record_to(rrd, run_id, req, out)
     return doc
 
 
