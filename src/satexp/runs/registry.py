@@ -569,6 +569,7 @@ class Registry:
 
 def _insert(con: sqlite3.Connection, rows: list[dict[str, Any]]) -> None:
     run_rows, val_rows = [], []
+    flat: dict[int, list[tuple[str, float | None, str | None]]] = {}  # a sweep's runs share their params dicts
     ids = [(r["run_id"],) for r in rows]
     con.executemany("DELETE FROM vals WHERE run_id = ?", ids)
     for r in rows:
@@ -578,10 +579,13 @@ def _insert(con: sqlite3.Connection, rows: list[dict[str, Any]]) -> None:
                          r["status"], r.get("message", ""), r.get("cases", ""), str(r.get("path", "")),
                          r.get("started"), r.get("finished"), r.get("wall_s"), r.get("git_commit"),
                          None if dirty is None else int(bool(dirty)), json.dumps(r.get("sets", [])),
-                         json.dumps(spec), json.dumps(mets), r.get("host"), r.get("pid"), r.get("sweep_id")))
+                         r.get("spec_json") or json.dumps(spec), json.dumps(mets), r.get("host"), r.get("pid"),
+                         r.get("sweep_id")))
         for case, pd in spec.get("cases", {}).items():
-            val_rows += [(r["run_id"], case, k, "param", _num(v), _txt(v))
-                         for k, v in flatten_params(pd.get("params", {})).items()]
+            params = pd.get("params", {})
+            if id(params) not in flat:
+                flat[id(params)] = [(k, _num(v), _txt(v)) for k, v in flatten_params(params).items()]
+            val_rows += [(r["run_id"], case, k, "param", num, txt) for k, num, txt in flat[id(params)]]
         for case, c in mets.get("cases", {}).items():
             val_rows += [(r["run_id"], case, k, "metric", v if v is None else float(v), None)
                          for k, v in c.get("metrics", {}).items()]

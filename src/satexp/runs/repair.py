@@ -10,6 +10,8 @@ aside as ``registry.sqlite.damaged-<stamp>``, never deleted).
 
 from __future__ import annotations
 
+import json
+
 import os
 import time
 from dataclasses import dataclass, field
@@ -92,6 +94,8 @@ def sweep_rows(d: Path) -> tuple[dict[str, Any], list[dict[str, Any]]]:
     files = sorted(bd.glob("*.json"), key=lambda f: f.stat().st_mtime_ns) if bd.is_dir() else []
     for f in files:
         for r in read_json_file(f, missing_ok=False).get("rows", []):
+            if "spec" not in r and isinstance(r.get("spec_json"), str):
+                r["spec"] = json.loads(r["spec_json"])
             rows[r["run_id"]] = r
     return sw, list(rows.values())
 

@@ -365,15 +365,22 @@ def _rows_of(plan_: SweepPlan, runs_dir: Path, results: list[dict[str, Any]], wh
     from .store import allocate_named, store
 
     rows = []
+    pdicts: dict[tuple[int, str], tuple[dict[str, Any], str]] = {}  # one params dict (and its JSON) per grid point
     for r in results:
         g, seed, case = where[r["run_id"]]
         p = plan_.params[(g, case)]
         gp = plan_.points[g]
+        if (g, case) not in pdicts:
+            d = p.to_dict()
+            pdicts[(g, case)] = (d, json.dumps(d))
+        pdict, pjson = pdicts[(g, case)]
         spec = {"format": "satexp-run-spec/1", "experiment": plan_.definition["experiment"], "seed": seed,
                 "engine": plan_.engine, "sets": list(plan_.definition["sets"]) + gp.sets,
                 "meta": {"spec_sha256": plan_.definition["spec_sha256"]}, "sweep_id": plan_.sweep_id,
                 "grid_point": g, "run_id": r["run_id"],
-                "cases": {case: {"description": "", "params": p.to_dict()}}}
+                "cases": {case: {"description": "", "params": pdict}}}
+        spec_json = json.dumps({**spec, "cases": {case: {"description": "", "params": "\0P"}}}).replace(
+            '"\\u0000P"', pjson)
         mdoc = {"run_id": r["run_id"], "experiment": spec["experiment"], "seed": seed, "engine": plan_.engine,
                 "status": r["status"], "message": r["message"],
                 "cases": {case: {"status": r["status"], "message": r["message"], "metrics": r["metrics"]}}
@@ -394,7 +401,8 @@ def _rows_of(plan_: SweepPlan, runs_dir: Path, results: list[dict[str, Any]], wh
                      "status": r["status"], "message": r["message"], "cases": case, "path": path,
                      "started": r.get("started"), "finished": envinfo.now_iso(), "wall_s": r["wall_s"],
                      "git_commit": git.get("commit"), "git_dirty": git.get("dirty"), "sets": spec["sets"],
-                     "spec": spec, "metrics": mdoc, "host": r["host"], "pid": r["pid"], "sweep_id": plan_.sweep_id})
+                     "spec": spec, "spec_json": spec_json, "metrics": mdoc, "host": r["host"], "pid": r["pid"],
+                     "sweep_id": plan_.sweep_id})
     return rows
 
 
@@ -499,7 +507,11 @@ def run_sweep(plan_: SweepPlan, runs_dir: Path, executor: str = "local", workers
 
 
 def _jsonable_row(r: dict[str, Any]) -> dict[str, Any]:
-    return dict(r)
+    """A row of a batch file: the spec as its JSON text (encoded once per grid point, not per run)."""
+    d = dict(r)
+    if "spec_json" in d:
+        d.pop("spec", None)
+    return d
 
 
 def _collect_summary(sdir: Path, results: list[dict[str, Any]]) -> None:
