@@ -314,6 +314,14 @@ def open_executor(spec: str, workers: int | None, listen: str = "127.0.0.1",
         try:
             if spec == "dask":
                 proto = "tls://" if security else "tcp://"
+                # Dask's nanny sets MALLOC_TRIM_THRESHOLD_=65536 in its workers, which turns off glibc's dynamic
+                # mmap threshold: every run's signal columns (10 MB for flexible_sine) are then mmapped and
+                # page-faulted afresh, about 1.6x the CPU of the local pool.  Our workers keep glibc's default.
+                import dask
+
+                env = {k: v for k, v in dict(dask.config.get("distributed.nanny.pre-spawn-environ", {})).items()
+                       if k != "MALLOC_TRIM_THRESHOLD_"}
+                dask.config.set({"distributed.nanny.pre-spawn-environ": env})
                 cluster = distributed.LocalCluster(n_workers=n, threads_per_worker=1, processes=True,
                                                    host=listen, protocol=proto, security=security,
                                                    dashboard_address=f"{listen}:0", silence_logs=50)
