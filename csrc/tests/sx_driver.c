@@ -81,6 +81,36 @@ static int check(int cond, const char *what, int plant, int nn)
     return cond ? 0 : 1;
 }
 
+/* One configuration through both paths (sx_sim_step sample by sample, sx_sim_run into columns):
+ * they must agree bit for bit, and the run must end ok.  For the blocks of issues 8 and 9. */
+static int both_paths(const sx_params *p, long n, double *ref, double *work, const double *V, const double *v0,
+                      const double *VF, const double *vF0, double *tau_run, double *tau_step, const char *what)
+{
+    sx_sim sim;
+    sx_sizes z;
+    sx_signals sig;
+    sx_sample s;
+    long k, done = 0;
+    int st, i, fails = 0;
+    if (sx_sim_sizes(p, &z) != SX_OK || z.work_len > 1024) { fprintf(stderr, "FAIL %s: sizes\n", what); return 1; }
+    for (k = 0; k < n; k++) reference(p, z.nj, k, ref + k * z.nref);
+    if (sx_sim_init(&sim, p, work, 1024, V, v0, VF, vF0) != SX_OK) { fprintf(stderr, "FAIL %s: init\n", what); return 1; }
+    for (k = 0; k < n; k++) {
+        st = k + 1 < n ? sx_sim_step(&sim, ref + k * z.nref, &s) : sx_sim_output(&sim, ref + k * z.nref, &s);
+        if (st != SX_OK) { fprintf(stderr, "FAIL %s: %s at %ld\n", what, sx_strerror(st), k); return 1; }
+        for (i = 0; i < z.nj; i++) tau_step[k * z.nj + i] = s.tau[i];
+    }
+    memset(&sig, 0, sizeof sig);
+    sig.tau = tau_run;
+    fails += sx_sim_reset(&sim, NULL, NULL) != SX_OK;
+    st = sx_sim_run(&sim, n, ref, &sig, &done);
+    fails += st != SX_OK || done != n;
+    fails += memcmp(tau_run, tau_step, sizeof(double) * (size_t)(n * z.nj)) != 0;
+    if (fails) fprintf(stderr, "FAIL %s: run vs step\n", what);
+    else printf("%s: %ld samples, final tau %.6f\n", what, n, tau_run[(n - 1) * z.nj]);
+    return fails ? 1 : 0;
+}
+
 int main(void)
 {
     static double ref[MAXN * 6], tau_run[MAXN * 2], tau_step[MAXN * 2], tcol[MAXN], wn[MAXN];
@@ -164,6 +194,43 @@ int main(void)
         p.actuator.kind = (sx_actuator_kind)99;
         fails += check(sx_params_check(&p) == SX_E_ACTUATOR, "unknown actuator", 0, 0);
         for (i = 0; i <= 9; i++) fails += check(sx_strerror(i) != NULL && strlen(sx_strerror(i)) > 0, "strerror", 0, 0);
+    }
+    { /* the blocks of issues 8 and 9: every actuator kind, every anti-windup scheme, the coupled arm */
+        static const double M[9] = {2.2024, 0.0517, 0.0410, 0.0517, 0.0026, 0.0036, 0.0410, 0.0036, 0.0080};
+        static const double D[9] = {0.0200, 0.0013, 0.0027, 0.0013, 0.0001, 0.0002, 0.0027, 0.0002, 0.0004};
+        static const double K[9] = {0.0, 0.0, 0.0, 0.0, 14.0733, 0.0, 0.0, 0.0, 225.1734};
+        static const double B[3] = {1.0, 0.0668, 0.1337};
+        const long n = 5001;
+        char what[64];
+        sx_params p;
+        int kind, aw;
+        for (kind = SX_ACT_SATURATION; kind <= SX_ACT_LOCK_IN_PLACE; kind++) {
+            defaults(&p, SX_PLANT_PENDULUM, 1);
+            p.actuator.kind = (sx_actuator_kind)kind;
+            p.actuator.dz_right = 0.5; p.actuator.dz_left = -0.5;
+            p.actuator.dz_slope_right = p.actuator.dz_slope_left = 1.0;
+            p.actuator.backlash = 0.2; p.actuator.rate = 20.0; p.actuator.t_fail = 2.0;
+            snprintf(what, sizeof what, "pendulum NN, actuator %d", kind);
+            fails += both_paths(&p, n, ref, work, V, v0, VF, vF0, tau_run, tau_step, what);
+        }
+        for (aw = SX_AW_NONE; aw <= SX_AW_MODIFIED_TRACKING; aw++) {
+            int plant;
+            for (plant = SX_PLANT_PENDULUM; plant <= SX_PLANT_TWOLINK; plant++) {
+                defaults(&p, plant, 0);
+                p.controller.law = SX_LAW_PID;
+                p.controller.antiwindup = (sx_antiwindup_kind)aw;
+                p.controller.Ki[0] = p.controller.Ki[1] = 5.0;
+                p.controller.Tt = 0.3;
+                p.controller.u_min = p.actuator.tau_min; p.controller.u_max = p.actuator.tau_max;
+                snprintf(what, sizeof what, "plant %d PID, anti-windup %d", plant, aw);
+                fails += both_paths(&p, n, ref, work, V, v0, VF, vF0, tau_run, tau_step, what);
+            }
+        }
+        defaults(&p, SX_PLANT_FLEXIBLE, 1);
+        p.plant = SX_PLANT_FLEXIBLE_ARM;
+        memcpy(p.flexible_arm.M, M, sizeof M); memcpy(p.flexible_arm.D, D, sizeof D);
+        memcpy(p.flexible_arm.K, K, sizeof K); memcpy(p.flexible_arm.B, B, sizeof B);
+        fails += both_paths(&p, n, ref, work, V, v0, VF, vF0, tau_run, tau_step, "coupled arm (6.45), both NNs");
     }
     printf("%d failed\n", fails);
     return fails ? 1 : 0;
