@@ -231,7 +231,7 @@ def summary_markdown(
             lines.append(f"| {_fmt(k)} | {_fmt(val)} |")
     lines += ["", "## Cases", "", "| case | plant | NN | samples | t_end [s] | engine | status |", "|---|---|---|---|---|---|---|"]
     for case, (p, res) in cases.items():
-        nn = "+".join(x for x, on in (("NN", p.nn.on), ("NN_F", p.nnf.on and p.plant == "flexible")) if on) or "off"
+        nn = "+".join(x for x, on in (("NN", p.nn.on), ("NN_F", p.nnf.on and p.nfast > 0)) if on) or "off"
         t_end = float(res.t[-1]) if res.n else float("nan")
         status = res.status + (f": {res.message}" if res.message else "")
         lines.append(f"| {case} | {p.plant} | {nn} | {res.n} | {t_end:g} | {res.engine} | {_fmt(status)} |")
@@ -276,7 +276,7 @@ def summary_markdown(
 
 # ---------------------------------------------------------------- recording
 def _layout(case: str, p: Params, infos: list[SignalInfo]) -> bp.CaseLayout:
-    nn_blocks = tuple(b for b, on in (("nn", p.nn.on), ("fast_nn", p.nnf.on and p.plant == "flexible")) if on)
+    nn_blocks = tuple(b for b, on in (("nn", p.nn.on), ("fast_nn", p.nnf.on and p.nfast > 0)) if on)
     return bp.CaseLayout(case, infos, (float(p.actuator.tau_max), float(p.actuator.tau_min)), nn_blocks)
 
 
