@@ -35,7 +35,7 @@ build/sx_driver: csrc/tests/sx_driver.c $(LIB)
 # core is first compiled on its own with the full -Werror set.
 binding: $(LIB)
 	@$(PYTHON) -c "import cffi" 2>/dev/null || $(PYTHON) -m pip install -q --root-user-action=ignore --disable-pip-version-check "cffi>=1.17"
-	SATEXP_CFLAGS="$(CSTD) $(CFLAGS) $(FPFLAGS)" $(PYTHON) src/satexp/_build_ffi.py
+	SATEXP_CFLAGS="$(CSTD) $(CFLAGS) $(FPFLAGS)" $(PYTHON) src/satexp/engines/_build_ffi.py
 
 install: binding
 	@$(PYTHON) -c "import numpy, cffi, rerun, rich, setuptools, wheel" 2>/dev/null || $(PYTHON) -m pip install -q --root-user-action=ignore --disable-pip-version-check "numpy>=1.26" "cffi>=1.17" "rerun-sdk==0.41.0" "rich>=13" "setuptools>=68" wheel

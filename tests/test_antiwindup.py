@@ -26,7 +26,7 @@ from satexp.core import params
 from satexp.core.params import ANTIWINDUP, ParamError
 from satexp.core.weights import weights_for
 from satexp.engines import simulate
-from satexp.experiments import experiment_path, load_experiment
+from satexp.experiments import load_experiment
 
 SCHEMES = [s for s in ANTIWINDUP if s != "none"]
 
@@ -162,22 +162,6 @@ def test_pid_parameters_are_validated() -> None:
         q = p.replace(controller={field: val})
         with pytest.raises(ParamError, match=re.escape(key)):
             q.validate()
-
-
-def test_antiwindup_spec_cites_every_parameter() -> None:
-    cite = re.compile(r"#.*(\(\d\.\d+\)|Sec\.|Appendix|ASSUMPTION|PD only|on only|open loop|\.\.\.)")
-    for name in ("antiwindup", "actuators"):
-        section = ""
-        for i, line in enumerate(experiment_path(name).read_text().splitlines(), 1):
-            s = line.strip()
-            if s.startswith("["):
-                section = s
-                continue
-            if not s or s.startswith("#") or "=" not in s:
-                continue
-            key = s.split("=", 1)[0].strip()
-            if section.startswith("[params") or (section.startswith("[case.") and key.startswith("params")):
-                assert cite.search(line), f"{name}.toml:{i}: no citation: {line}"
 
 
 def test_windup_metrics_and_ranking(tmp_path, capsys) -> None:  # type: ignore[no-untyped-def]

@@ -93,9 +93,11 @@ def test_shipped_spec_loads_with_pd_and_nn(name: str) -> None:
 
 
 def test_every_parameter_cites_its_source() -> None:
-    """Each parameter line in [params*] / case params carries a citation comment."""
+    """Each parameter line in [params*] / case params of every shipped spec carries a citation comment."""
     cite = re.compile(r"#.*(\(\d\.\d+\)|Sec\.|Appendix|ASSUMPTION|PD only|on only|open loop|\.\.\.)")
-    for name in SHIPPED:
+    names = sorted(f.stem for f in EXPERIMENTS.glob("*.toml"))
+    assert set(SHIPPED) | {"antiwindup", "actuators"} <= set(names)
+    for name in names:
         section = ""
         for i, line in enumerate((EXPERIMENTS / f"{name}.toml").read_text().splitlines(), 1):
             s = line.strip()

@@ -188,8 +188,6 @@ def _live_urls(args: argparse.Namespace) -> list[str]:
 
 def cmd_run(args: argparse.Namespace) -> int:
     """``satexp run``: run every (or the chosen) case of an experiment, one run per seed."""
-    import contextlib
-
     import os
 
     recorder = None
@@ -764,20 +762,14 @@ def cmd_sweep_report(args: argparse.Namespace) -> int:
     """``satexp sweep-report``: mean, std, min, max and 95 % interval of each metric over the seeds."""
     from rich.table import Table
 
-    from .runs.registry import Registry
     from .runs.report import aggregate, write_csv
 
     runs_dir = Path(args.runs_dir)
-    if runs_dir.exists() and not runs_dir.is_dir():
-        raise SatexpError(f"--runs-dir {runs_dir}: not a directory")
-    reg = Registry(runs_dir)
-    why = reg.diagnose()
-    if why:
-        raise reg._damaged(why)
-    if not (runs_dir / "registry.sqlite").exists():
+    reg = _registry(args)  # a damaged registry is reported; None when there is none yet
+    if reg is None:
         raise SatexpError(f"no sweeps in {runs_dir} (no registry.sqlite)")
     if args.sweep is None:
-        rows = Registry(runs_dir).sweeps()
+        rows = reg.sweeps()
         if not rows:
             print(f"no sweeps in {runs_dir}")
         for r in rows:

@@ -214,17 +214,11 @@ class FlexibleArm(PlantParams):
 
 
 def _chol_fails(M: list[float]) -> bool:
-    """True unless the 3x3 M has a Cholesky factor (the C core's sx_chol_solve test)."""
-    L = [float(v) for v in M]
-    for j in range(3):
-        d = L[j * 3 + j] - sum(L[j * 3 + k] ** 2 for k in range(j))
-        if not (d > 0.0) or not math.isfinite(d):
-            return True
-        d = math.sqrt(d)
-        L[j * 3 + j] = d
-        for i in range(j + 1, 3):
-            L[i * 3 + j] = (L[i * 3 + j] - sum(L[i * 3 + k] * L[j * 3 + k] for k in range(j))) / d
-    return False
+    """True unless the 3x3 M has a Cholesky factor: the test of the C core's ``sx_chol_solve``,
+    through its op-for-op mirror in the reference engine."""
+    from ..engines.reference.linalg import chol_solve
+
+    return chol_solve(3, [float(v) for v in M], [0.0, 0.0, 0.0]) is None
 
 
 PLANT_TYPES: dict[str, type[PlantParams]] = {"pendulum": Pendulum, "twolink": TwoLink, "flexible": Flexible,
@@ -662,6 +656,8 @@ class Sizes:
 
 ACTUATOR_NSTATE = {"saturation": 0, "deadzone": 0, "backlash": 1, "rate_limit": 2, "lock_in_place": 1}
 """Actuator kind -> state doubles per channel (mirror of the C ops tables)."""
+LAW_NSTATE_PER_JOINT = {"brunovsky": 0, "lagrange": 0, "pid": 1}
+"""Tracking law -> its continuous states per joint (mirror of ``sx_law_ops.nstate``)."""
 
 
 def sizes(p: Params) -> Sizes:
@@ -678,7 +674,7 @@ def sizes(p: Params) -> Sizes:
     pt = p.plant_type
     nj, nx, nu, nfast = pt.NJ, pt.NX, pt.NU, pt.NFAST
     ny = 2 * nj
-    nlaw = nj if p.controller.law == "pid" else 0  # the law's states (sx_law_ops.nstate)
+    nlaw = LAW_NSTATE_PER_JOINT.get(p.controller.law, 0) * nj  # the law's states (sx_law_ops.nstate)
     off_law = nx + (4 if nfast else 0)
     nxc = (4 if nfast else 0) + nlaw
     nact = ACTUATOR_NSTATE.get(p.actuator.kind, 0) * nu
@@ -696,10 +692,9 @@ def sizes(p: Params) -> Sizes:
 
 def signal_width(p: Params) -> int:
     """Doubles written per sample into the signal columns (every signal, plus t)."""
-    z = sizes(p)
-    base = 1 + 3 * z.ny + 8 * z.nj + 1 + z.nw  # t, x xd e, r w v u tau delta nn_out tau_needed, ||W||, W
-    fast = (3 * 4 + 3 * 2 + 7 + z.nwf + 1) if z.nfast else 0  # ... + tip
-    return base + fast + z.nlaw  # + u_i of a law with states
+    from .signals import catalogue  # (signals imports this module)
+
+    return 1 + sum(info.width for info in catalogue(p))
 
 
 def max_bytes() -> int:

@@ -379,8 +379,8 @@ def _rows_of(plan_: SweepPlan, runs_dir: Path, results: list[dict[str, Any]], wh
         p = plan_.params[(g, case)]
         gp = plan_.points[g]
         if (g, case) not in pdicts:
-            d = p.to_dict()
-            pdicts[(g, case)] = (d, json.dumps(d))
+            params_dict = p.to_dict()
+            pdicts[(g, case)] = (params_dict, json.dumps(params_dict))
         pdict, pjson = pdicts[(g, case)]
         spec = {"format": "satexp-run-spec/1", "experiment": plan_.definition["experiment"], "seed": seed,
                 "engine": plan_.engine, "sets": list(plan_.definition["sets"]) + gp.sets,

@@ -11,15 +11,24 @@ from ...core.params import Actuator
 from .linalg import Vec
 
 
-class Saturation:
-    """Ideal saturation (1.1): tau_max for u >= tau_max/m, tau_min for u <= tau_min/m, m u between."""
+class Stateless:
+    """An actuator without state: nothing to reset or commit (``nstate = 0``, ``commit = NULL`` in C)."""
 
     nstate = 0
 
     @staticmethod
     def reset(a: Actuator) -> Vec:
-        """Initial state of one channel."""
+        """Initial state of one channel: none."""
         return []
+
+    @staticmethod
+    def commit(a: Actuator, state: Vec, t: float, u: float, tau: float) -> Vec:
+        """New state after a sample with command u and output tau: unchanged."""
+        return state
+
+
+class Saturation(Stateless):
+    """Ideal saturation (1.1): tau_max for u >= tau_max/m, tau_min for u <= tau_min/m, m u between."""
 
     @staticmethod
     def output(a: Actuator, state: Vec, t: float, u: float) -> float:
@@ -30,11 +39,6 @@ class Saturation:
             return a.tau_min
         return a.slope * u
 
-    @staticmethod
-    def commit(a: Actuator, state: Vec, t: float, u: float, tau: float) -> Vec:
-        """New state after a sample with command u and output tau (stateless: unchanged)."""
-        return state
-
 
 def _clip(a: Actuator, v: float) -> float:
     if v >= a.tau_max:
@@ -44,15 +48,8 @@ def _clip(a: Actuator, v: float) -> float:
     return v
 
 
-class Deadzone:
+class Deadzone(Stateless):
     """Dead zone m_r (u - b_r) above b_r, m_l (u - b_l) below b_l, 0 between, clipped to the limits."""
-
-    nstate = 0
-
-    @staticmethod
-    def reset(a: Actuator) -> Vec:
-        """Stateless."""
-        return []
 
     @staticmethod
     def output(a: Actuator, state: Vec, t: float, u: float) -> float:
@@ -62,11 +59,6 @@ class Deadzone:
         if u <= a.dz_left:
             return _clip(a, a.dz_slope_left * (u - a.dz_left))
         return 0.0
-
-    @staticmethod
-    def commit(a: Actuator, state: Vec, t: float, u: float, tau: float) -> Vec:
-        """Stateless: unchanged."""
-        return state
 
 
 class Backlash:
