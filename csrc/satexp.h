@@ -55,6 +55,8 @@ extern "C" {
 #define SX_MAX_U 3 /* actuator channels (plant inputs) */
 #define SX_MAX_X 8 /* plant states */
 #define SX_NF 4    /* fast states zeta = [zeta1 (2), zeta2 (2)] (6.7) */
+#define SX_MAX_EXTRA 8    /* signals a plant may add (sx_signals.extra) */
+#define SX_MAX_SIGNALS 64 /* signals of one configuration */
 
 /* ---------------------------------------------------------------- status */
 typedef enum sx_status {
@@ -333,7 +335,18 @@ typedef struct sx_signals {
     double *w_F, *v_F, *u_F, *tau_F, *delta_F, *nnf_out, *nnf_wnorm, *nnf_W;
     double *tip;
     double *u_i; /* [nj], only where nlaw > 0 */
+    double *extra[SX_MAX_EXTRA]; /* the signals the plant adds, in the order of sx_signal_table */
 } sx_signals;
+
+/* The signals a configuration writes, in order: name, width, and the byte
+ * offset of its column pointer in sx_signals (a column is [n_samples x width]).
+ * Fills out[0..*n) (at most max entries; SX_E_SIZE if more are needed). */
+typedef struct sx_signal_info {
+    const char *name;
+    int width;
+    int column;
+} sx_signal_info;
+int sx_signal_table(const sx_params *p, sx_signal_info *out, int max, int *n);
 
 /* The instance.  Caller allocates it; fields are private. */
 typedef struct sx_sim {

@@ -33,7 +33,7 @@ static double sat_output(const sx_actuator_params *a, const double *state, doubl
 }
 
 const sx_actuator_ops sx_actuator_saturation_ops = {
-    "saturation", 0, sat_check, no_state, sat_output, NULL,
+    "saturation", 0, sat_check, no_state, sat_output, NULL, NULL,
 };
 
 /* ------------------------------------------------------------- dead zone */
@@ -66,8 +66,14 @@ static double dz_output(const sx_actuator_params *a, const double *state, double
     return 0.0;
 }
 
+static void dz_example(sx_actuator_params *a)
+{
+    a->dz_right = 0.5; a->dz_left = -0.5;
+    a->dz_slope_right = a->dz_slope_left = 1.0;
+}
+
 const sx_actuator_ops sx_actuator_deadzone_ops = {
-    "deadzone", 0, dz_check, no_state, dz_output, NULL,
+    "deadzone", 0, dz_check, no_state, dz_output, NULL, dz_example,
 };
 
 /* -------------------------------------------------------------- backlash */
@@ -103,8 +109,10 @@ static void keep_output(const sx_actuator_params *a, double *state, double t, do
     state[0] = tau;
 }
 
+static void bl_example(sx_actuator_params *a) { a->backlash = 0.2; }
+
 const sx_actuator_ops sx_actuator_backlash_ops = {
-    "backlash", 1, bl_check, zero_state, bl_output, keep_output,
+    "backlash", 1, bl_check, zero_state, bl_output, keep_output, bl_example,
 };
 
 /* ------------------------------------------------------------ rate limit */
@@ -134,8 +142,10 @@ static void rl_commit(const sx_actuator_params *a, double *state, double t, doub
     state[1] = t;
 }
 
+static void rl_example(sx_actuator_params *a) { a->rate = 20.0; }
+
 const sx_actuator_ops sx_actuator_rate_limit_ops = {
-    "rate_limit", 2, rl_check, zero_state, rl_output, rl_commit,
+    "rate_limit", 2, rl_check, zero_state, rl_output, rl_commit, rl_example,
 };
 
 /* --------------------------------------------------------- lock in place */
@@ -159,8 +169,10 @@ static void lock_commit(const sx_actuator_params *a, double *state, double t, do
     if (t < a->t_fail) state[0] = tau;
 }
 
+static void lock_example(sx_actuator_params *a) { a->t_fail = 2.0; }
+
 const sx_actuator_ops sx_actuator_lock_ops = {
-    "lock_in_place", 1, lock_check, zero_state, lock_output, lock_commit,
+    "lock_in_place", 1, lock_check, zero_state, lock_output, lock_commit, lock_example,
 };
 
 /* ------------------------------------------------- the block on its own */

@@ -131,3 +131,23 @@ void sx_fast_rhs(const sx_sim *sim, const double *zh, double *zhdot)
         zhdot[i] = ie * (Az + q->BF[i] * sim->h_uest);
     }
 }
+
+/* The fast loop's signals (Ch. 6), written where the plant has a fast subsystem. */
+const sx_signal_desc sx_fast_signals[] = {
+    {"zeta", SX_SRC_SAMPLE, SX_AT(zeta), SX_WIDTH_FIXED, SX_NF, SX_COLUMN(zeta)},
+    {"zeta_hat", SX_SRC_SAMPLE, SX_AT(zeta_hat), SX_WIDTH_FIXED, SX_NF, SX_COLUMN(zeta_hat)},
+    {"zeta_tilde", SX_SRC_SAMPLE, SX_AT(zeta_tilde), SX_WIDTH_FIXED, SX_NF, SX_COLUMN(zeta_tilde)},
+    {"xi_bar", SX_SRC_SAMPLE, SX_AT(xi_bar), SX_WIDTH_FIXED, 2, SX_COLUMN(xi_bar)},
+    {"qf", SX_SRC_SAMPLE, SX_AT(qf), SX_WIDTH_FIXED, 2, SX_COLUMN(qf)},
+    {"qf_dot", SX_SRC_SAMPLE, SX_AT(qf_dot), SX_WIDTH_FIXED, 2, SX_COLUMN(qf_dot)},
+    {"w_F", SX_SRC_SAMPLE, SX_AT(w_F), SX_WIDTH_FIXED, 1, SX_COLUMN(w_F)},
+    {"v_F", SX_SRC_SAMPLE, SX_AT(v_F), SX_WIDTH_FIXED, 1, SX_COLUMN(v_F)},
+    {"u_F", SX_SRC_SAMPLE, SX_AT(u_F), SX_WIDTH_FIXED, 1, SX_COLUMN(u_F)},
+    {"tau_F", SX_SRC_SAMPLE, SX_AT(tau_F), SX_WIDTH_FIXED, 1, SX_COLUMN(tau_F)},
+    {"delta_F", SX_SRC_SAMPLE, SX_AT(delta_F), SX_WIDTH_FIXED, 1, SX_COLUMN(delta_F)},
+    {"nnf_out", SX_SRC_SAMPLE, SX_AT(nnf_out), SX_WIDTH_FIXED, 1, SX_COLUMN(nnf_out)},
+    {"nnf_wnorm", SX_SRC_SAMPLE, SX_AT(nnf_wnorm), SX_WIDTH_FIXED, 1, SX_COLUMN(nnf_wnorm)},
+    {"nnf_W", SX_SRC_WF, 0, SX_WIDTH_NWF, 0, SX_COLUMN(nnf_W)},
+    {"tip", SX_SRC_SAMPLE, SX_AT(tip), SX_WIDTH_FIXED, 1, SX_COLUMN(tip)},
+};
+const int sx_fast_nsignals = (int)(sizeof sx_fast_signals / sizeof sx_fast_signals[0]);

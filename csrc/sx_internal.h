@@ -10,6 +10,40 @@
 #include <stddef.h>
 #include "satexp.h"
 
+/* -------------------------------------------------------------- signals */
+/* One signal column of a run: where its values are, how wide it is, and
+ * which pointer of sx_signals receives it.  sx_sim.c has the table every
+ * configuration writes, sx_fast.c the fast loop's; a plant or a law adds
+ * its own through its ops (signals, nsignals), with no edit elsewhere:
+ * sx_sim_run writes whatever the configuration's table lists. */
+typedef enum sx_signal_src {
+    SX_SRC_SAMPLE = 0, /* offset: doubles into sx_sample */
+    SX_SRC_PLANT = 1,  /* offset: index into the plant state x */
+    SX_SRC_W = 2,      /* the NN weights W [nw] */
+    SX_SRC_WF = 3      /* the NN_F weights W_F [nwf] */
+} sx_signal_src;
+
+typedef enum sx_signal_width {
+    SX_WIDTH_FIXED = 0, /* n */
+    SX_WIDTH_NJ = 1,    /* one per joint */
+    SX_WIDTH_NY = 2,    /* [q, q'] = 2 nj */
+    SX_WIDTH_NW = 3,    /* (L+1) nj */
+    SX_WIDTH_NWF = 4    /* LF+1 */
+} sx_signal_width;
+
+typedef struct sx_signal_desc {
+    const char *name;
+    sx_signal_src src;
+    int offset;
+    sx_signal_width rule;
+    int n;      /* the width of SX_WIDTH_FIXED */
+    int column; /* byte offset of its column pointer in sx_signals (SX_COLUMN, SX_EXTRA) */
+} sx_signal_desc;
+
+#define SX_AT(field) ((int)(offsetof(sx_sample, field) / sizeof(double)))
+#define SX_COLUMN(field) ((int)offsetof(sx_signals, field))
+#define SX_EXTRA(i) ((int)(offsetof(sx_signals, extra) + (size_t)(i) * sizeof(double *)))
+
 /* ---------------------------------------------------------------- plant */
 /* A plant:  x' = f(t, x, u) with x [nx], u [nu].  x[0..2nj) = [q, q'] are
  * the tracked states; a fast subsystem (nfast > 0) follows them. */
@@ -37,6 +71,12 @@ typedef struct sx_plant_ops {
      * reduced model); < nj = shared with that joint's slow torque through one
      * actuator, tau = sat(u_bar + u_F) (sx_fast.c) */
     int fast_in;
+    /* signals the plant adds (its states beyond [q, q'], SX_SRC_PLANT, columns SX_EXTRA(0..)) */
+    const sx_signal_desc *signals;
+    int nsignals;
+    /* example parameters (csrc/tests/sx_driver.c): the plant's struct, x0, and a
+     * controller, actuator limits and NN sizes that run it */
+    void (*example)(sx_params *p);
 } sx_plant_ops;
 
 /* ------------------------------------------------------------- actuator */
@@ -47,6 +87,7 @@ typedef struct sx_actuator_ops {
     void (*reset)(const sx_actuator_params *a, double *state);
     double (*output)(const sx_actuator_params *a, const double *state, double t, double u);
     void (*commit)(const sx_actuator_params *a, double *state, double t, double u, double tau); /* NULL: stateless */
+    void (*example)(sx_actuator_params *a); /* its own fields, for csrc/tests/sx_driver.c; NULL: none */
 } sx_actuator_ops;
 
 /* ------------------------------------------------------------------ law */
@@ -66,6 +107,9 @@ typedef struct sx_law_ops {
     void (*init)(const sx_params *p, double *xc);                  /* initial states [nstate] */
     void (*rhs)(const sx_sim *sim, const double *xc, double *xcdot);
     void (*commit)(sx_sim *sim, double *xc);                       /* NULL: none */
+    const sx_signal_desc *signals;                                 /* signals it adds (sx_sample fields) */
+    int nsignals;
+    void (*example)(sx_params *p);                                 /* its gains, for sx_driver.c; NULL: none */
 } sx_law_ops;
 
 /* lookups (sx_blocks.c): NULL for an unknown kind */
@@ -78,12 +122,15 @@ const sx_law_ops *sx_law_lookup(int kind);
 int sx_flexible_check(const sx_params *p);
 void sx_flexible_affine(const sx_params *p, const double *x, double *f, double *g);
 void sx_flexible_lagrange(const sx_params *p, const double *x, const double *a, const double *b, double *fhat);
+void sx_flexible_example(sx_params *p); /* the reduced model and the Ch. 6 gains (sx_driver.c) */
 
 /* the fast loop of plants with a fast subsystem (sx_fast.c), Ch. 6 */
 int sx_fast_check(const sx_params *p);
 void sx_fast_init(sx_sim *sim);
 void sx_fast_output(sx_sim *sim, const double *x);
 void sx_fast_rhs(const sx_sim *sim, const double *xc, double *xcdot);
+extern const sx_signal_desc sx_fast_signals[];
+extern const int sx_fast_nsignals;
 
 /* the NN compensator (sx_nn.c): sigma and output of the held NN */
 void sx_comp_output(const sx_nn_params *nn, const double *V, const double *v0, int n_in, int m,

@@ -41,4 +41,4 @@ static void output(sx_sim *sim, const double *x, const double *ref, double *xnn)
     sim->h_c = (p->nn.on && p->nn.emod) ? p->nn.k * p->nn.S * fabs(s->r[0]) : 0.0;
 }
 
-const sx_law_ops sx_law_brunovsky_ops = {"brunovsky", check, output, NULL, NULL, NULL, NULL};
+const sx_law_ops sx_law_brunovsky_ops = {"brunovsky", check, output, NULL, NULL, NULL, NULL, NULL, 0, NULL};

@@ -154,4 +154,16 @@ static void commit(sx_sim *sim, double *xc)
     for (j = 0; j < sim->z.nj; j++) xc[j] = sim->h_law[H_UIC + j];
 }
 
-const sx_law_ops sx_law_pid_ops = {"pid", check, output, nstate, init, rhs, commit};
+/* the driver's example gains (csrc/tests/sx_driver.c): the limits told to the controller */
+static void example(sx_params *p)
+{
+    p->controller.Ki[0] = p->controller.Ki[1] = 5.0;
+    p->controller.Tt = 0.3;
+    p->controller.u_min = p->actuator.tau_min;
+    p->controller.u_max = p->actuator.tau_max;
+}
+
+/* the integrator output, one per joint */
+static const sx_signal_desc signals[] = {{"u_i", SX_SRC_SAMPLE, SX_AT(u_i), SX_WIDTH_NJ, 0, SX_COLUMN(u_i)}};
+
+const sx_law_ops sx_law_pid_ops = {"pid", check, output, nstate, init, rhs, commit, signals, 1, example};

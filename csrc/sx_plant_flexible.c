@@ -94,6 +94,29 @@ static void fast(const sx_params *p, const double *x, const double *zeta_bar, do
 
 static const char *const labels[] = {"q_r", "q_r_dot", "zeta1_1", "zeta1_2", "zeta2_1", "zeta2_2"};
 
+/* Sec. 6.6.1 and Appendix A: the reduced model, the gains of (6.47)-(6.49); shared with the arm */
+void sx_flexible_example(sx_params *p)
+{
+    static const double AF[16] = {0, 0, 1, 0, 0, 0, 0, 1, -2238.1, 13051, 0, 0, 815.7292, -6860.2, 0, 0};
+    static const double BF[4] = {0, 0, 3.249, 14.7183};
+    static const double KF[4] = {-0.01085, 0.1223, 0.0047, 0.0474};
+    sx_flexible_params *f = &p->flexible;
+    int i;
+    f->d = 0.0091; f->g = 0.4541; f->eps = 0.26;
+    for (i = 0; i < 16; i++) f->AF[i] = AF[i];
+    for (i = 0; i < 4; i++) { f->BF[i] = BF[i]; p->fast.KF[i] = KF[i]; f->zeta0[i] = 0.1; p->fast.zeta_hat0[i] = -0.001; }
+    f->KffT_inv[0] = 1.0511; f->KffT_inv[3] = 0.0657;
+    f->Hff_inv[0] = 0.001386; f->Hff_inv[1] = f->Hff_inv[2] = 0.002637; f->Hff_inv[3] = 0.007235;
+    f->Vfr[0] = -0.042; f->Vfr[1] = 0.337; f->Bf[0] = 3.2497; f->Bf[1] = 14.7183;
+    p->actuator.tau_max = 2.5; p->actuator.tau_min = -2.5; p->actuator.slope = 1;
+    p->controller.law = SX_LAW_BRUNOVSKY;
+    p->controller.Kv[0] = 12; p->controller.lam[0] = 1; p->controller.lam[1] = 1; p->controller.fhat = 1;
+    p->nn.n_hidden = 10; p->nn.S = 35; p->nn.k = 0.6;
+    p->fast.on = 1; p->fast.epsM = 0.01; p->fast.uF0 = 1.0;
+    p->nnf.emod = 1; p->nnf.n_hidden = 20; p->nnf.S = 0.001; p->nnf.k = 1e-6;
+}
+
 const sx_plant_ops sx_plant_flexible_ops = {
     "flexible", 1, 6, 2, 4, labels, check, init, rhs, inverse, sx_flexible_affine, sx_flexible_lagrange, fast, 1,
+    NULL, 0, sx_flexible_example,
 };

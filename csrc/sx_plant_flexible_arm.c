@@ -88,6 +88,20 @@ static void fast(const sx_params *p, const double *x, const double *zeta_bar, do
 
 static const char *const labels[] = {"q_r", "q_r_dot", "q_f1", "q_f2", "q_f1_dot", "q_f2_dot"};
 
+/* (6.45), with the reduced model's controller (Sec. 6.6) */
+static void example(sx_params *p)
+{
+    static const double M[9] = {2.2024, 0.0517, 0.0410, 0.0517, 0.0026, 0.0036, 0.0410, 0.0036, 0.0080};
+    static const double D[9] = {0.0200, 0.0013, 0.0027, 0.0013, 0.0001, 0.0002, 0.0027, 0.0002, 0.0004};
+    static const double K[9] = {0.0, 0.0, 0.0, 0.0, 14.0733, 0.0, 0.0, 0.0, 225.1734};
+    static const double B[3] = {1.0, 0.0668, 0.1337};
+    int i;
+    sx_flexible_example(p);
+    for (i = 0; i < 9; i++) { p->flexible_arm.M[i] = M[i]; p->flexible_arm.D[i] = D[i]; p->flexible_arm.K[i] = K[i]; }
+    for (i = 0; i < 3; i++) p->flexible_arm.B[i] = B[i];
+}
+
 const sx_plant_ops sx_plant_flexible_arm_ops = {
     "flexible_arm", 1, 6, 1, 4, labels, check, init, rhs, inverse, sx_flexible_affine, sx_flexible_lagrange, fast, 0,
+    NULL, 0, example,
 };

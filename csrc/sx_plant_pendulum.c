@@ -46,6 +46,16 @@ static void affine(const sx_params *p, const double *x, double *f, double *g)
 
 static const char *const labels[] = {"x1", "x2"};
 
+/* Sec. 3.5: (3.30), (3.31), (3.32) */
+static void example(sx_params *p)
+{
+    p->pendulum.a = 5; p->pendulum.b = 2; p->pendulum.g = 1;
+    p->actuator.tau_max = 5; p->actuator.tau_min = -5; p->actuator.slope = 1;
+    p->controller.law = SX_LAW_BRUNOVSKY;
+    p->controller.Kv[0] = 10; p->controller.lam[0] = 2; p->controller.lam[1] = 1; p->controller.fhat = 1;
+    p->nn.n_hidden = 10; p->nn.S = 5; p->nn.k = 1e-4;
+}
+
 const sx_plant_ops sx_plant_pendulum_ops = {
-    "pendulum", 1, 2, 1, 0, labels, check, init, rhs, inverse, affine, NULL, NULL, 0,
+    "pendulum", 1, 2, 1, 0, labels, check, init, rhs, inverse, affine, NULL, NULL, 0, NULL, 0, example,
 };

@@ -92,6 +92,17 @@ static void lagrange(const sx_params *p, const double *x, const double *a, const
 
 static const char *const labels[] = {"q1", "q2", "q1_dot", "q2_dot"};
 
+/* Sec. 4.4: (4.25)-(4.28) */
+static void example(sx_params *p)
+{
+    p->twolink.m1 = 1.8; p->twolink.m2 = 2.0; p->twolink.l1 = p->twolink.l2 = 1.0;
+    p->twolink.td_amp[0] = p->twolink.td_amp[1] = 2.0; p->twolink.td_omega = 1.0;
+    p->actuator.tau_max = 10; p->actuator.tau_min = -10; p->actuator.slope = 1;
+    p->controller.law = SX_LAW_LAGRANGE;
+    p->controller.Kv[0] = p->controller.Kv[1] = 500; p->controller.lam[0] = p->controller.lam[1] = 10;
+    p->nn.n_hidden = 40; p->nn.S = 2; p->nn.k = 0.002;
+}
+
 const sx_plant_ops sx_plant_twolink_ops = {
-    "twolink", 2, 4, 2, 0, labels, check, init, rhs, inverse, NULL, lagrange, NULL, 0,
+    "twolink", 2, 4, 2, 0, labels, check, init, rhs, inverse, NULL, lagrange, NULL, 0, NULL, 0, example,
 };

@@ -16,6 +16,7 @@
  * Work buffer: [state | RK4 work (3*nrk) | sigma (L+1) | sigmaF (LF+1) |
  * actuator state (nact)].  No malloc anywhere. */
 #include <math.h>
+#include <stddef.h>
 #include <string.h>
 #include "sx_internal.h"
 
@@ -266,48 +267,126 @@ const double *sx_sim_weights_F(const sx_sim *sim)
     return (sim && sim->z.nfast) ? sim->state + sim->z.off_WF : NULL;
 }
 
-static void put(double *col, long k, const double *src, int w)
+/* ------------------------------------------------------------- signals */
+/* The signals every configuration writes, in the order of the Python
+ * catalogue (satexp.core.signals); then the law's, the fast loop's (where
+ * nfast > 0) and the plant's own (their ops tables). */
+static const sx_signal_desc base_signals[] = {
+    {"xd", SX_SRC_SAMPLE, SX_AT(xd), SX_WIDTH_NY, 0, SX_COLUMN(xd)},
+    {"x", SX_SRC_SAMPLE, SX_AT(x), SX_WIDTH_NY, 0, SX_COLUMN(x)},
+    {"e", SX_SRC_SAMPLE, SX_AT(e), SX_WIDTH_NY, 0, SX_COLUMN(e)},
+    {"r", SX_SRC_SAMPLE, SX_AT(r), SX_WIDTH_NJ, 0, SX_COLUMN(r)},
+    {"w", SX_SRC_SAMPLE, SX_AT(w), SX_WIDTH_NJ, 0, SX_COLUMN(w)},
+    {"v", SX_SRC_SAMPLE, SX_AT(v), SX_WIDTH_NJ, 0, SX_COLUMN(v)},
+    {"u", SX_SRC_SAMPLE, SX_AT(u), SX_WIDTH_NJ, 0, SX_COLUMN(u)},
+    {"tau", SX_SRC_SAMPLE, SX_AT(tau), SX_WIDTH_NJ, 0, SX_COLUMN(tau)},
+    {"delta", SX_SRC_SAMPLE, SX_AT(delta), SX_WIDTH_NJ, 0, SX_COLUMN(delta)},
+    {"tau_needed", SX_SRC_SAMPLE, SX_AT(tau_needed), SX_WIDTH_NJ, 0, SX_COLUMN(tau_needed)},
+    {"nn_out", SX_SRC_SAMPLE, SX_AT(nn_out), SX_WIDTH_NJ, 0, SX_COLUMN(nn_out)},
+    {"nn_wnorm", SX_SRC_SAMPLE, SX_AT(nn_wnorm), SX_WIDTH_FIXED, 1, SX_COLUMN(nn_wnorm)},
+    {"nn_W", SX_SRC_W, 0, SX_WIDTH_NW, 0, SX_COLUMN(nn_W)},
+};
+
+/* The descriptors of a configuration, in order; returns their count or -SX_E_SIZE. */
+static int signal_list(const sx_plant_ops *plant, const sx_law_ops *law, const sx_signal_desc **out, int max)
 {
-    int i;
-    double *dst = col + (size_t)k * (size_t)w;
-    for (i = 0; i < w; i++) dst[i] = src[i];
+    int n = 0, i;
+#define SX_ADD(tab, cnt) for (i = 0; i < (cnt); i++) { if (n >= max) return -SX_E_SIZE; out[n++] = &(tab)[i]; }
+    SX_ADD(base_signals, (int)(sizeof base_signals / sizeof base_signals[0]))
+    SX_ADD(law->signals, law->nsignals)
+    if (plant->nfast) SX_ADD(sx_fast_signals, sx_fast_nsignals)
+    SX_ADD(plant->signals, plant->nsignals)
+#undef SX_ADD
+    return n;
 }
 
-#define PUT(col, src, w) do { if (sig->col) put(sig->col, k, (src), (w)); } while (0)
-#define PUT1(col, val) do { if (sig->col) sig->col[k] = (val); } while (0)
-
-static void store(const sx_sim *sim, long k, const sx_signals *sig)
+static int signal_width(const sx_sizes *z, const sx_signal_desc *d)
 {
-    const sx_sample *s = &sim->cur;
-    const int ny = sim->z.ny, nj = sim->z.nj;
-    PUT1(t, s->t);
-    PUT(x, s->x, ny); PUT(xd, s->xd, ny); PUT(e, s->e, ny);
-    PUT(r, s->r, nj); PUT(w, s->w, nj); PUT(v, s->v, nj); PUT(u, s->u, nj);
-    PUT(tau, s->tau, nj); PUT(delta, s->delta, nj); PUT(nn_out, s->nn_out, nj);
-    PUT(tau_needed, s->tau_needed, nj);
-    PUT1(nn_wnorm, s->nn_wnorm);
-    PUT(nn_W, sim->state + sim->z.off_W, sim->z.nw);
-    if (sim->z.nfast) {
-        PUT(zeta, s->zeta, 4); PUT(zeta_hat, s->zeta_hat, 4); PUT(zeta_tilde, s->zeta_tilde, 4);
-        PUT(xi_bar, s->xi_bar, 2); PUT(qf, s->qf, 2); PUT(qf_dot, s->qf_dot, 2);
-        PUT1(w_F, s->w_F); PUT1(v_F, s->v_F); PUT1(u_F, s->u_F); PUT1(tau_F, s->tau_F);
-        PUT1(delta_F, s->delta_F); PUT1(nnf_out, s->nnf_out); PUT1(nnf_wnorm, s->nnf_wnorm);
-        PUT(nnf_W, sim->state + sim->z.off_WF, sim->z.nwf);
-        PUT1(tip, s->tip);
+    switch (d->rule) {
+    case SX_WIDTH_FIXED: return d->n;
+    case SX_WIDTH_NJ: return z->nj;
+    case SX_WIDTH_NY: return z->ny;
+    case SX_WIDTH_NW: return z->nw;
+    case SX_WIDTH_NWF: return z->nwf;
     }
-    if (sim->z.nlaw) PUT(u_i, s->u_i, nj);
+    return 0;
+}
+
+int sx_signal_table(const sx_params *p, sx_signal_info *out, int max, int *n)
+{
+    const sx_plant_ops *plant = NULL;
+    const sx_law_ops *law = NULL;
+    const sx_actuator_ops *act = NULL;
+    const sx_signal_desc *d[SX_MAX_SIGNALS];
+    sx_sizes z;
+    int st, m, i;
+    if (!p || !n || (max > 0 && !out)) return SX_E_NULL;
+    if ((st = sx_sim_sizes(p, &z)) != SX_OK) return st;
+    lookup(p, &plant, &law, &act);
+    if ((m = signal_list(plant, law, d, SX_MAX_SIGNALS)) < 0) return -m;
+    *n = m;
+    if (m > max) return SX_E_SIZE;
+    for (i = 0; i < m; i++) {
+        out[i].name = d[i]->name;
+        out[i].width = signal_width(&z, d[i]);
+        out[i].column = d[i]->column;
+    }
+    return SX_OK;
+}
+
+/* One column of a run, resolved once per sx_sim_run: where to write, from where, how wide. */
+typedef struct {
+    double *dst;
+    const double *src;
+    int w;
+} column;
+
+static int resolve(const sx_sim *sim, const sx_signals *sig, column *cols)
+{
+    const sx_signal_desc *d[SX_MAX_SIGNALS];
+    int n = signal_list(sx_plant_of(sim), sx_law_of(sim), d, SX_MAX_SIGNALS), m = 0, i;
+    for (i = 0; i < n; i++) {
+        double *col = *(double *const *)(const void *)((const char *)sig + d[i]->column);
+        const double *src = NULL;
+        if (!col) continue;
+        switch (d[i]->src) {
+        case SX_SRC_SAMPLE: src = (const double *)(const void *)&sim->cur + d[i]->offset; break;
+        case SX_SRC_PLANT: src = sim->state + d[i]->offset; break;
+        case SX_SRC_W: src = sim->state + sim->z.off_W; break;
+        case SX_SRC_WF: src = sim->state + sim->z.off_WF; break;
+        }
+        cols[m].dst = col;
+        cols[m].src = src;
+        cols[m].w = signal_width(&sim->z, d[i]);
+        m++;
+    }
+    return m;
+}
+
+static void store(const column *cols, int m, long k)
+{
+    int i, j;
+    for (i = 0; i < m; i++) {
+        const int w = cols[i].w;
+        double *dst = cols[i].dst + (size_t)k * (size_t)w;
+        for (j = 0; j < w; j++) dst[j] = cols[i].src[j];
+    }
 }
 
 int sx_sim_run(sx_sim *sim, long n_samples, const double *ref, const sx_signals *sig, long *n_done)
 {
+    column cols[SX_MAX_SIGNALS];
     long k;
-    int st = SX_OK;
+    int st = SX_OK, m;
     if (!sim || !ref || !sig || !n_done) return SX_E_NULL;
     *n_done = 0;
     if (n_samples < 0) return SX_E_SIZE;
+    m = resolve(sim, sig, cols);
+    if (m < 0) return -m;
     for (k = 0; k < n_samples; k++) {
         st = sx_sim_output(sim, ref + (size_t)k * (size_t)sim->z.nref, NULL);
-        store(sim, k, sig);
+        if (sig->t) sig->t[k] = sim->cur.t;
+        store(cols, m, k);
         *n_done = k + 1;
         if (st != SX_OK) break;
         if (k + 1 < n_samples && (st = sx_sim_advance(sim)) != SX_OK) break;

@@ -1,7 +1,8 @@
 /* sx_driver.c -- a C-only exercise of the core, for valgrind and the sanitizers,
  * and an example of the real-time use: a 1 kHz loop calling sx_sim_step.
  *
- * For every plant, with and without the NNs, it runs the whole horizon twice
+ * For every plant kind (sx_plant_lookup), with and without the NNs, with the
+ * example parameters of its ops table, it runs the whole horizon twice
  * (sample by sample with sx_sim_step, and with sx_sim_run into columns),
  * checks the two agree bit for bit, and exercises the error paths.
  * Exit status 0 when every check holds.  All buffers are on the stack or
@@ -9,7 +10,7 @@
 #include <math.h>
 #include <stdio.h>
 #include <string.h>
-#include "satexp.h"
+#include "sx_internal.h" /* the kinds are found through sx_blocks.c's lookups */
 
 #define MAXN 18001
 #define MAXW 128
@@ -21,46 +22,20 @@ static double lcg_uniform(lcg *g, double lo, double hi)
     return ((double)((g->s >> 16) & 0x7fff) / 32767.0) * (hi - lo) + lo;
 }
 
+/* A plant's example configuration: its ops table's example (its struct, x0, a
+ * controller, the actuator limits and NN sizes), with or without the NNs. */
 static void defaults(sx_params *p, int plant, int nn_on)
 {
-    static const double AF[16] = {0, 0, 1, 0, 0, 0, 0, 1, -2238.1, 13051, 0, 0, 815.7292, -6860.2, 0, 0};
-    static const double BF[4] = {0, 0, 3.249, 14.7183};
-    static const double KF[4] = {-0.01085, 0.1223, 0.0047, 0.0474};
-    sx_flexible_params *f = &p->flexible;
-    sx_controller_params *c = &p->controller;
-    int i;
+    const sx_plant_ops *ops = sx_plant_lookup(plant);
     memset(p, 0, sizeof *p);
     p->plant = (sx_plant_kind)plant;
-    c->law = plant == SX_PLANT_TWOLINK ? SX_LAW_LAGRANGE : SX_LAW_BRUNOVSKY;
     p->dt = 1e-3;
     p->actuator.kind = SX_ACT_SATURATION;
-    p->pendulum.a = 5; p->pendulum.b = 2; p->pendulum.g = 1;
-    p->twolink.m1 = 1.8; p->twolink.m2 = 2.0; p->twolink.l1 = p->twolink.l2 = 1.0;
-    p->twolink.td_amp[0] = p->twolink.td_amp[1] = 2.0; p->twolink.td_omega = 1.0;
-    f->d = 0.0091; f->g = 0.4541; f->eps = 0.26;
-    memcpy(f->AF, AF, sizeof AF); memcpy(f->BF, BF, sizeof BF);
-    f->KffT_inv[0] = 1.0511; f->KffT_inv[3] = 0.0657;
-    f->Hff_inv[0] = 0.001386; f->Hff_inv[1] = f->Hff_inv[2] = 0.002637; f->Hff_inv[3] = 0.007235;
-    f->Vfr[0] = -0.042; f->Vfr[1] = 0.337; f->Bf[0] = 3.2497; f->Bf[1] = 14.7183;
-    p->nn.on = nn_on; p->nn.emod = 1; p->bound = 1e6;
+    p->nn.emod = 1; p->bound = 1e6;
     p->nnf.n_hidden = 1;
-    if (plant == SX_PLANT_PENDULUM) {
-        p->actuator.tau_max = 5; p->actuator.tau_min = -5; p->actuator.slope = 1;
-        c->Kv[0] = 10; c->lam[0] = 2; c->lam[1] = 1; c->fhat = 1;
-        p->nn.n_hidden = 10; p->nn.S = 5; p->nn.k = 1e-4;
-    } else if (plant == SX_PLANT_TWOLINK) {
-        p->actuator.tau_max = 10; p->actuator.tau_min = -10; p->actuator.slope = 1;
-        c->Kv[0] = c->Kv[1] = 500; c->lam[0] = c->lam[1] = 10;
-        p->nn.n_hidden = 40; p->nn.S = 2; p->nn.k = 0.002;
-    } else {
-        p->actuator.tau_max = 2.5; p->actuator.tau_min = -2.5; p->actuator.slope = 1;
-        c->Kv[0] = 12; c->lam[0] = 1; c->lam[1] = 1; c->fhat = 1;
-        p->nn.n_hidden = 10; p->nn.S = 35; p->nn.k = 0.6;
-        p->fast.on = 1; memcpy(p->fast.KF, KF, sizeof KF); p->fast.robust = nn_on; p->fast.epsM = 0.01;
-        p->nnf.on = nn_on; p->nnf.emod = 1; p->nnf.n_hidden = 20; p->nnf.S = 0.001; p->nnf.k = 1e-6;
-        for (i = 0; i < 4; i++) { f->zeta0[i] = 0.1; p->fast.zeta_hat0[i] = -0.001; }
-        p->fast.uF0 = 1.0;
-    }
+    ops->example(p);
+    p->nn.on = nn_on;
+    if (ops->nfast) { p->nnf.on = nn_on; p->fast.robust = nn_on; }
 }
 
 static void reference(const sx_params *p, int nj, long k, double *ref)
@@ -116,7 +91,7 @@ int main(void)
     static double ref[MAXN * 6], tau_run[MAXN * 2], tau_step[MAXN * 2], tcol[MAXN], wn[MAXN];
     double work[1024], V[8 * 40], v0[40], VF[9 * 20], vF0[20];
     int fails = 0, plant, nn, i;
-    for (plant = SX_PLANT_PENDULUM; plant <= SX_PLANT_FLEXIBLE; plant++) {
+    for (plant = 1; sx_plant_lookup(plant); plant++) {
         for (nn = 0; nn <= 1; nn++) {
             sx_params p;
             sx_sizes z;
@@ -127,7 +102,7 @@ int main(void)
             long n, k, done = 0;
             int st;
             defaults(&p, plant, nn);
-            n = plant == SX_PLANT_FLEXIBLE ? 18001 : 20001;
+            n = sx_plant_lookup(plant)->nfast ? 18001 : 20001;
             if (n > MAXN) n = MAXN;
             fails += check(sx_sim_sizes(&p, &z) == SX_OK, "sizes", plant, nn);
             fails += check(z.work_len <= 1024, "work fits", plant, nn);
@@ -195,42 +170,41 @@ int main(void)
         fails += check(sx_params_check(&p) == SX_E_ACTUATOR, "unknown actuator", 0, 0);
         for (i = 0; i <= 9; i++) fails += check(sx_strerror(i) != NULL && strlen(sx_strerror(i)) > 0, "strerror", 0, 0);
     }
-    { /* the blocks of issues 8 and 9: every actuator kind, every anti-windup scheme, the coupled arm */
-        static const double M[9] = {2.2024, 0.0517, 0.0410, 0.0517, 0.0026, 0.0036, 0.0410, 0.0036, 0.0080};
-        static const double D[9] = {0.0200, 0.0013, 0.0027, 0.0013, 0.0001, 0.0002, 0.0027, 0.0002, 0.0004};
-        static const double K[9] = {0.0, 0.0, 0.0, 0.0, 14.0733, 0.0, 0.0, 0.0, 225.1734};
-        static const double B[3] = {1.0, 0.0668, 0.1337};
+    { /* every actuator kind (its ops table's example fields), every anti-windup scheme of every law
+       * with gains of its own (the PID) on the plants without a fast subsystem */
         const long n = 5001;
         char what[64];
         sx_params p;
-        int kind, aw;
-        for (kind = SX_ACT_SATURATION; kind <= SX_ACT_LOCK_IN_PLACE; kind++) {
+        int kind, aw, law, pl;
+        for (kind = 1; sx_actuator_lookup(kind); kind++) {
+            const sx_actuator_ops *a = sx_actuator_lookup(kind);
             defaults(&p, SX_PLANT_PENDULUM, 1);
             p.actuator.kind = (sx_actuator_kind)kind;
-            p.actuator.dz_right = 0.5; p.actuator.dz_left = -0.5;
-            p.actuator.dz_slope_right = p.actuator.dz_slope_left = 1.0;
-            p.actuator.backlash = 0.2; p.actuator.rate = 20.0; p.actuator.t_fail = 2.0;
-            snprintf(what, sizeof what, "pendulum NN, actuator %d", kind);
+            if (a->example) a->example(&p.actuator);
+            snprintf(what, sizeof what, "pendulum NN, actuator %s", a->name);
             fails += both_paths(&p, n, ref, work, V, v0, VF, vF0, tau_run, tau_step, what);
         }
-        for (aw = SX_AW_NONE; aw <= SX_AW_MODIFIED_TRACKING; aw++) {
-            int plant;
-            for (plant = SX_PLANT_PENDULUM; plant <= SX_PLANT_TWOLINK; plant++) {
-                defaults(&p, plant, 0);
-                p.controller.law = SX_LAW_PID;
-                p.controller.antiwindup = (sx_antiwindup_kind)aw;
-                p.controller.Ki[0] = p.controller.Ki[1] = 5.0;
-                p.controller.Tt = 0.3;
-                p.controller.u_min = p.actuator.tau_min; p.controller.u_max = p.actuator.tau_max;
-                snprintf(what, sizeof what, "plant %d PID, anti-windup %d", plant, aw);
-                fails += both_paths(&p, n, ref, work, V, v0, VF, vF0, tau_run, tau_step, what);
+        for (law = 1; sx_law_lookup(law); law++) {
+            const sx_law_ops *lw = sx_law_lookup(law);
+            if (!lw->example) continue;
+            for (aw = SX_AW_NONE; aw <= SX_AW_MODIFIED_TRACKING; aw++) {
+                for (pl = 1; sx_plant_lookup(pl); pl++) {
+                    if (sx_plant_lookup(pl)->nfast) continue;
+                    defaults(&p, pl, 0);
+                    p.controller.law = (sx_law_kind)law;
+                    p.controller.antiwindup = (sx_antiwindup_kind)aw;
+                    lw->example(&p);
+                    snprintf(what, sizeof what, "plant %s %s, anti-windup %d", sx_plant_lookup(pl)->name, lw->name, aw);
+                    fails += both_paths(&p, n, ref, work, V, v0, VF, vF0, tau_run, tau_step, what);
+                }
             }
         }
-        defaults(&p, SX_PLANT_FLEXIBLE, 1);
-        p.plant = SX_PLANT_FLEXIBLE_ARM;
-        memcpy(p.flexible_arm.M, M, sizeof M); memcpy(p.flexible_arm.D, D, sizeof D);
-        memcpy(p.flexible_arm.K, K, sizeof K); memcpy(p.flexible_arm.B, B, sizeof B);
-        fails += both_paths(&p, n, ref, work, V, v0, VF, vF0, tau_run, tau_step, "coupled arm (6.45), both NNs");
+        for (pl = 1; sx_plant_lookup(pl); pl++) {
+            if (!sx_plant_lookup(pl)->nfast) continue;
+            defaults(&p, pl, 1);
+            snprintf(what, sizeof what, "plant %s, both NNs, 5 s", sx_plant_lookup(pl)->name);
+            fails += both_paths(&p, n, ref, work, V, v0, VF, vF0, tau_run, tau_step, what);
+        }
     }
     printf("%d failed\n", fails);
     return fails ? 1 : 0;

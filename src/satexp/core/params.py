@@ -34,13 +34,17 @@ from __future__ import annotations
 import dataclasses
 import math
 import os
-from dataclasses import dataclass, field
-from typing import Any, ClassVar
+from dataclasses import dataclass, field, make_dataclass
+from typing import Any
 
+from .. import blocks
+from ..blocks._base import Errors, PlantParams
+from ..blocks._base import length as _length
 from ..errors import SatexpError
 
-Errors = list[tuple[list[str], str]]
-"""Violations: (the Params keys involved, most specific first; the message)."""
+__all__ = ["ACTUATORS", "ANTIWINDUP", "Actuator", "Controller", "Errors", "FastLoop", "NN", "PLANTS", "PLANT_TYPES",
+           "ParamError", "Params", "PlantParams", "Reference", "Sizes", "base", "check_params", "defaults",
+           "from_dict", "sizes"]
 
 
 class ParamError(SatexpError):
@@ -61,202 +65,46 @@ class ParamError(SatexpError):
         super().__init__(f"{where}: {key}: {message}")
 
 
-# ------------------------------------------------------------------- plants
-class PlantParams:
-    """What every plant's parameter table declares: its sizes and the models it offers the laws.
-
-    ``NJ`` joints (tracked outputs), ``NX`` states, ``NU`` inputs (actuator
-    channels), ``NFAST`` fast states; ``MODELS`` the law hooks of its C ops
-    table (``"affine"`` for (3.9), ``"lagrange"`` for (4.5)).
-    """
-
-    NJ: ClassVar[int]
-    NX: ClassVar[int]
-    NU: ClassVar[int]
-    NFAST: ClassVar[int]
-    MODELS: ClassVar[tuple[str, ...]]
-
-    def validate(self, key: str) -> Errors:
-        """Domain checks of the plant's parameters."""
-        raise NotImplementedError
-
-
-@dataclass
-class Pendulum(PlantParams):
-    """Pendulum-type Brunovsky system (3.30): x1' = x2, x2' = -a x1^3 - b x2 + g tau."""
-
-    NJ: ClassVar[int] = 1
-    NX: ClassVar[int] = 2
-    NU: ClassVar[int] = 1
-    NFAST: ClassVar[int] = 0
-    MODELS: ClassVar[tuple[str, ...]] = ("affine",)
-
-    a: float = 5.0  # (3.30)
-    b: float = 2.0  # (3.30)
-    g: float = 1.0  # (3.30): g(x) = 1
-
-    def validate(self, key: str) -> Errors:
-        """Domain checks (the C core's plant check)."""
-        return [([f"{key}.g"], f"{key}.g (input gain g of (3.30)) must be non-zero")] if self.g == 0 else []
-
-
-@dataclass
-class TwoLink(PlantParams):
-    """Planar two-link arm of Sec. 4.4 (4.25), point masses at the link ends; disturbance (4.27)."""
-
-    NJ: ClassVar[int] = 2
-    NX: ClassVar[int] = 4
-    NU: ClassVar[int] = 2
-    NFAST: ClassVar[int] = 0
-    MODELS: ClassVar[tuple[str, ...]] = ("lagrange",)
-
-    m1: float = 1.8  # (4.25)
-    m2: float = 2.0  # (4.25)
-    l1: float = 1.0  # (4.25)
-    l2: float = 1.0  # (4.25)
-    td_amp: list[float] = field(default_factory=lambda: [2.0, 2.0])  # (4.27)
-    td_omega: float = 1.0  # (4.27)
-
-    def validate(self, key: str) -> Errors:
-        """Domain checks (the C core's plant check)."""
-        errs: Errors = []
-        for nm in ("m2", "l1", "l2"):
-            if not getattr(self, nm) > 0:
-                errs.append(([f"{key}.{nm}"], f"{key}.{nm} (4.25) must be > 0, got {getattr(self, nm)!r}"))
-        if not self.m1 >= 0:
-            errs.append(([f"{key}.m1"], f"{key}.m1 (4.25) must be >= 0, got {self.m1!r}"))
-        errs += _length(self.td_amp, 2, f"{key}.td_amp", "tau_d of (4.27)")
-        return errs
-
-
-@dataclass
-class Flexible(PlantParams):
-    """Flexible link of Ch. 6 as Appendix A simulates it: slow (6.6) and fast (6.7) subsystems."""
-
-    NJ: ClassVar[int] = 1
-    NX: ClassVar[int] = 6
-    NU: ClassVar[int] = 2
-    NFAST: ClassVar[int] = 4
-    MODELS: ClassVar[tuple[str, ...]] = ("affine", "lagrange")
-
-    d: float = 0.0091  # Appendix A flexibleR_dyn: qdd = -0.0091 qd + 0.4541 tau
-    g: float = 0.4541  # Appendix A g (= 1/M_rr of (6.45))
-    eps: float = 0.26  # (6.46)
-    AF: list[float] = field(
-        default_factory=lambda: [0, 0, 1, 0, 0, 0, 0, 1, -2238.1, 13051, 0, 0, 815.7292, -6860.2, 0, 0]
-    )  # Appendix A AF[4][4]
-    BF: list[float] = field(default_factory=lambda: [0, 0, 3.249, 14.7183])  # Appendix A BF
-    KffT_inv: list[float] = field(default_factory=lambda: [1.0511, 0, 0, 0.0657])  # Appendix A Kff_tilda_inv
-    Hff_inv: list[float] = field(default_factory=lambda: [0.001386, 0.002637, 0.002637, 0.007235])  # Hff_bar_inv
-    Vfr: list[float] = field(default_factory=lambda: [-0.042, 0.337])  # Appendix A VfrI_bar
-    Bf: list[float] = field(default_factory=lambda: [3.2497, 14.7183])  # Appendix A Bf1_bar
-    zeta0: list[float] = field(default_factory=lambda: [0.1, 0.1, 0.1, 0.1])  # Appendix A xF
-
-    def validate(self, key: str) -> Errors:
-        """Domain checks (the C core's plant check)."""
-        errs: Errors = []
-        if self.g == 0:
-            errs.append(([f"{key}.g"], f"{key}.g (input gain of the slow subsystem) must be non-zero"))
-        if not self.eps > 0:
-            errs.append(([f"{key}.eps"], f"{key}.eps (6.46) must be > 0, got {self.eps!r}"))
-        for name, n in (("AF", 16), ("BF", 4), ("KffT_inv", 4), ("Hff_inv", 4), ("Vfr", 2), ("Bf", 2), ("zeta0", 4)):
-            errs += _length(getattr(self, name), n, f"{key}.{name}", "flexible-link model, Appendix A")
-        return errs
-
-
-M_645 = [2.2024, 0.0517, 0.0410, 0.0517, 0.0026, 0.0036, 0.0410, 0.0036, 0.0080]
-"""(6.45): the mass matrix M of the flexible link, q = [q_r, q_f1, q_f2]."""
-D_645 = [0.0200, 0.0013, 0.0027, 0.0013, 0.0001, 0.0002, 0.0027, 0.0002, 0.0004]
-"""(6.45): the damping matrix D."""
-K_645 = [0.0, 0.0, 0.0, 0.0, 14.0733, 0.0, 0.0, 0.0, 225.1734]
-"""(6.45): the stiffness matrix K."""
-B_645 = [1.0000, 0.0668, 0.1337]
-"""(6.45): the input vector B."""
-
-
-@dataclass
-class FlexibleArm(PlantParams):
-    """The flexible link as the coupled arm of Sec. 6.6: M q'' + D q' + K q = B tau (6.45), F = G = 0.
-
-    q = [q_r, q_f1, q_f2]; the state is [q_r, q_r', q_f1, q_f2, q_f1', q_f2'] and the
-    one input is the saturated joint torque.  The composite controller measures
-    q and q' and forms zeta as Sec. 6.2 defines it (eps^2 zeta = q_f, zeta1 =
-    zeta - zeta_bar, zeta2 = q_f'/eps); its models (the slow loop's and the fast
-    loop's A_F, B_F, zeta_bar) are the reduced model's, from :class:`Flexible`.
-    """
-
-    NJ: ClassVar[int] = 1
-    NX: ClassVar[int] = 6
-    NU: ClassVar[int] = 1
-    NFAST: ClassVar[int] = 4
-    MODELS: ClassVar[tuple[str, ...]] = ("affine", "lagrange")
-    USES: ClassVar[tuple[str, ...]] = ("flexible",)  # the controller's model of the plant
-
-    M: list[float] = field(default_factory=lambda: list(M_645))  # (6.45)
-    D: list[float] = field(default_factory=lambda: list(D_645))  # (6.45)
-    K: list[float] = field(default_factory=lambda: list(K_645))  # (6.45)
-    B: list[float] = field(default_factory=lambda: list(B_645))  # (6.45)
-    qf0: list[float] = field(default_factory=lambda: [0.0, 0.0])  # initial q_f: at rest (docs/fidelity.md)
-    qf_dot0: list[float] = field(default_factory=lambda: [0.0, 0.0])  # initial q_f'
-
-    def validate(self, key: str) -> Errors:
-        """Domain checks (the C core's plant check): M symmetric positive definite."""
-        errs: Errors = []
-        for name, n in (("M", 9), ("D", 9), ("K", 9), ("B", 3), ("qf0", 2), ("qf_dot0", 2)):
-            errs += _length(getattr(self, name), n, f"{key}.{name}", "coupled arm (6.45)")
-        if errs:
-            return errs
-        M = self.M
-        sym = M[1] == M[3] and M[2] == M[6] and M[5] == M[7]
-        if not sym or _chol_fails(M):
-            errs.append(([f"{key}.M"], f"{key}.M (mass matrix of (6.45)) must be symmetric positive definite"))
-        return errs
-
-
-def _chol_fails(M: list[float]) -> bool:
-    """True unless the 3x3 M has a Cholesky factor: the test of the C core's ``sx_chol_solve``,
-    through its op-for-op mirror in the reference engine."""
-    from ..engines.reference.linalg import chol_solve
-
-    return chol_solve(3, [float(v) for v in M], [0.0, 0.0, 0.0]) is None
-
-
-PLANT_TYPES: dict[str, type[PlantParams]] = {"pendulum": Pendulum, "twolink": TwoLink, "flexible": Flexible,
-                                "flexible_arm": FlexibleArm}
-"""Plant kind -> its parameter table (the attribute of :class:`Params` of the same name)."""
+# --------------------------------------------------------- plants, actuator
+PLANT_TYPES: dict[str, type[PlantParams]] = {name: m.TABLE for name, m in blocks.PLANTS.items()}
+"""Plant kind -> its parameter table (the attribute of :class:`Params` of the same name), from :mod:`satexp.blocks`."""
 PLANTS = tuple(PLANT_TYPES)
+Pendulum = PLANT_TYPES["pendulum"]
+TwoLink = PLANT_TYPES["twolink"]
+Flexible = PLANT_TYPES["flexible"]
+FlexibleArm = PLANT_TYPES["flexible_arm"]
+
+ACTUATORS = tuple(blocks.ACTUATORS)
+"""Actuator kinds, from :mod:`satexp.blocks` (the order of ``sx_actuator_kind``)."""
 
 
-# ----------------------------------------------------------------- actuator
-ACTUATORS = ("saturation", "deadzone", "backlash", "rate_limit", "lock_in_place")
+def _kind_fields(mods: Any) -> list[tuple[str, Any, Any]]:
+    """The ``make_dataclass`` fields of every kind's ``FIELDS`` (a list default copied per instance)."""
+    out: list[tuple[str, Any, Any]] = []
+    for m in mods.values():
+        for fl in m.FIELDS:
+            d = fl.default
+            dflt = field(default_factory=lambda d=d: list(d)) if isinstance(d, list) else field(default=d)
+            out.append((fl.name, type(d), dflt))
+    return out
 
 
-@dataclass
-class Actuator:
+class _ActuatorBase:
     """The actuator block (mirror of ``sx_actuator_params``), one model per ``kind``.
 
-    ``saturation``: (1.1) with limits tau_min < tau_max and slope m.
-    ``deadzone``: m_r (u - b_r) above b_r, m_l (u - b_l) below b_l, 0 between
-    (Sec. 3.4, 7.2; Tao and Kokotovic's form), clipped to the limits.
-    ``backlash``: (1.1) then a play of total width ``backlash`` (state: its output).
-    ``rate_limit``: (1.1) then |d tau/dt| <= ``rate`` (state: last output and time).
-    ``lock_in_place``: (1.1) until ``t_fail``, then stuck at the last output (Sec. 7.2).
+    ``kind``, the limits ``tau_min < tau_max`` and the slope ``m`` of (1.1)
+    are every kind's; each kind of :data:`satexp.blocks.ACTUATORS` adds its
+    own fields (``FIELDS`` of its module: the dead zone's breakpoints, the
+    backlash width, the slew rate, the failure time, ...).
     """
 
-    kind: str = "saturation"
-    tau_max: float = 5.0  # (3.31)
-    tau_min: float = -5.0  # (3.31)
-    slope: float = 1.0  # m, (1.1)
-    dz_right: float = 0.5  # dead zone breakpoint b_r (Sec. 3.4 names the nonlinearity; value a choice)
-    dz_left: float = -0.5  # dead zone breakpoint b_l
-    dz_slope_right: float = 1.0  # m_r
-    dz_slope_left: float = 1.0  # m_l
-    backlash: float = 0.0  # total backlash width 2c
-    rate: float = 1e9  # slew limit [N m/s]
-    t_fail: float = 1e9  # lock-in-place failure time t_f [s]
+    kind: str
+    tau_max: float
+    tau_min: float
+    slope: float
 
     def validate(self, key: str) -> Errors:
-        """Domain checks (the C core's actuator check)."""
+        """Domain checks (the C core's actuator check): the limits, then the kind's own."""
         errs: Errors = []
         if self.kind not in ACTUATORS:
             return [([f"{key}.kind"], f"{key}.kind must be one of {', '.join(ACTUATORS)}, got {self.kind!r}")]
@@ -266,20 +114,16 @@ class Actuator:
                          f">= tau_max={self.tau_max!r}"))
         if not self.slope > 0:
             errs.append(([f"{key}.slope"], f"{key}.slope m must be > 0 (1.1), got {self.slope!r}"))
-        if self.kind == "deadzone":
-            if not self.dz_left <= self.dz_right:
-                errs.append(([f"{key}.dz_left", f"{key}.dz_right"],
-                             f"{key}.dz_left must be <= {key}.dz_right, got {self.dz_left!r} > {self.dz_right!r}"))
-            for nm in ("dz_slope_right", "dz_slope_left"):
-                if not getattr(self, nm) > 0:
-                    errs.append(([f"{key}.{nm}"], f"{key}.{nm} must be > 0, got {getattr(self, nm)!r}"))
-        if self.kind == "backlash" and not self.backlash >= 0:
-            errs.append(([f"{key}.backlash"], f"{key}.backlash (width) must be >= 0, got {self.backlash!r}"))
-        if self.kind == "rate_limit" and not self.rate > 0:
-            errs.append(([f"{key}.rate"], f"{key}.rate (slew limit) must be > 0, got {self.rate!r}"))
-        if self.kind == "lock_in_place" and math.isnan(self.t_fail):
-            errs.append(([f"{key}.t_fail"], f"{key}.t_fail must be a number"))
-        return errs
+        return errs + blocks.ACTUATORS[self.kind].validate(self, key)
+
+
+Actuator = make_dataclass("Actuator", [
+    ("kind", str, field(default="saturation")),
+    ("tau_max", float, field(default=5.0)),  # (3.31)
+    ("tau_min", float, field(default=-5.0)),  # (3.31)
+    ("slope", float, field(default=1.0)),  # m, (1.1)
+] + _kind_fields(blocks.ACTUATORS), bases=(_ActuatorBase,))
+Actuator.__module__, Actuator.__doc__ = __name__, _ActuatorBase.__doc__
 
 
 # ---------------------------------------------------------------- reference
@@ -319,50 +163,43 @@ class Reference:
 
 # --------------------------------------------------------------- controller
 LAWS: dict[str, str] = {"brunovsky": "affine", "lagrange": "lagrange", "pid": "affine or lagrange"}
-"""Tracking law -> the plant model it needs (the plant table's ``MODELS``).  ``pid`` is the PD law
-of the plant's family (Brunovsky where the plant has an affine model and one joint, else Lagrange)
-plus an integral term."""
-
-ANTIWINDUP = ("none", "vlpi", "conditional", "limited", "tracking_a", "tracking_b", "modified_tracking")
+"""Tracking law -> the plant model it needs (the plant table's ``MODELS``); the laws themselves are
+:data:`satexp.blocks.LAWS`."""
+LAW_NAMES = tuple(blocks.LAWS)
+ANTIWINDUP = blocks.LAWS["pid"].ANTIWINDUP
 """Anti-windup schemes of Sec. 1.2 for the PID law (``sx_antiwindup_kind``)."""
 
 
 def pid_base_law(plant: str) -> str:
     """The PD law the PID law extends on ``plant``: ``"brunovsky"`` or ``"lagrange"`` (``sx_law_pid.c``)."""
-    pt = PLANT_TYPES[plant]
-    return "brunovsky" if ("affine" in pt.MODELS and pt.NJ == 1) else "lagrange"
+    return str(blocks.LAWS["pid"].base_law(PLANT_TYPES[plant]))
 
 
-@dataclass
-class Controller:
-    """The tracking law: Brunovsky (3.3)-(3.9) or the filtered-error law (4.2)-(4.7)/(6.12)-(6.16)."""
+class _ControllerBase:
+    """The tracking law: Brunovsky (3.3)-(3.9) or the filtered-error law (4.2)-(4.7)/(6.12)-(6.16).
 
-    law: str = "brunovsky"
-    Kv: list[float] = field(default_factory=lambda: [10.0])  # Sec. 3.5
-    lam: list[float] = field(default_factory=lambda: [2.0, 1.0])  # K = [2, 1], Sec. 3.5
-    fhat: bool = True  # Sec. 3.5: fhat = f (the plant's model)
-    robust: bool = False  # Sec. 3.5: v = 0
-    fM: float = 0.0  # bound of the robust term (3.17)/(4.14)/(6.22)
-    tauM: float = 0.0  # (4.14)
-    open_loop: bool = False  # u = the plant's inverse dynamics along the reference
-    antiwindup: str = "none"  # PID only: the scheme of Sec. 1.2 (ANTIWINDUP)
-    Ki: list[float] = field(default_factory=lambda: [0.0])  # PID only: u_i' = Ki (y_d - y) + anti-windup
-    Tt: float = 1.0  # PID only: tracking time constant T_t (Figs. 1.3-1.5)
-    u_min: float = -5.0  # PID only: the controller's model of the command range (3.31)
-    u_max: float = 5.0  # PID only
+    The fields every law reads are below; each law of :data:`satexp.blocks.LAWS`
+    adds its own (``FIELDS`` of its module: the PID's ``antiwindup, Ki, Tt,
+    u_min, u_max``).
+    """
+
+    law: str
+    Kv: list[float]
+    lam: list[float]
+    fM: float
+    tauM: float
 
     def validate(self, key: str, plant: str, nj: int) -> Errors:
         """Domain checks; the law must be available for ``plant``."""
-        if self.law not in LAWS:
-            return [([f"{key}.law"], f"{key}.law must be one of {', '.join(LAWS)}, got {self.law!r}")]
+        if self.law not in blocks.LAWS:
+            return [([f"{key}.law"], f"{key}.law must be one of {', '.join(LAW_NAMES)}, got {self.law!r}")]
         ptype = PLANT_TYPES[plant]
-        ok = [lw for lw, m in LAWS.items() if m in ptype.MODELS and (lw != "brunovsky" or ptype.NJ == 1)] + ["pid"]
+        ok = [lw for lw, m in blocks.LAWS.items() if m.available(ptype)]
         if self.law not in ok:
             return [([f"{key}.law", "plant"],
                      f"{key}.law {self.law!r} is not available for plant {plant!r} (use {' or '.join(ok)})")]
         errs = _length(self.Kv, nj, f"{key}.Kv", f"one per joint of plant {plant!r}", also="plant")
-        if self.law == "pid":
-            errs += self._validate_pid(key, nj)
+        errs += blocks.LAWS[self.law].validate(self, key, nj)
         base_law = pid_base_law(plant) if self.law == "pid" else self.law
         if base_law == "brunovsky":
             errs += _length(self.lam, 2, f"{key}.lam", "K = [k1, 1] of (3.4)")
@@ -377,21 +214,18 @@ class Controller:
                 errs.append(([f"{key}.{nm}"], f"{key}.{nm} (robust-term bound) must be >= 0, got {getattr(self, nm)!r}"))
         return errs
 
-    def _validate_pid(self, key: str, nj: int) -> Errors:
-        """The PID law's own fields (``sx_law_pid.c`` check)."""
-        errs: Errors = []
-        if self.antiwindup not in ANTIWINDUP:
-            errs.append(([f"{key}.antiwindup"], f"{key}.antiwindup must be one of {', '.join(ANTIWINDUP)}, "
-                         f"got {self.antiwindup!r}"))
-        errs += _length(self.Ki, nj, f"{key}.Ki", "one integral gain per joint", also="plant")
-        if isinstance(self.Ki, (list, tuple)) and not all(k >= 0 for k in self.Ki):
-            errs.append(([f"{key}.Ki"], f"{key}.Ki must be >= 0, got {list(self.Ki)!r}"))
-        if not (self.Tt > 0 and math.isfinite(self.Tt)):
-            errs.append(([f"{key}.Tt"], f"{key}.Tt (tracking time constant) must be > 0, got {self.Tt!r}"))
-        if not self.u_min < self.u_max:
-            errs.append(([f"{key}.u_min", f"{key}.u_max"],
-                         f"{key}.u_min must be < {key}.u_max, got {self.u_min!r} >= {self.u_max!r}"))
-        return errs
+
+Controller = make_dataclass("Controller", [
+    ("law", str, field(default="brunovsky")),
+    ("Kv", list, field(default_factory=lambda: [10.0])),  # Sec. 3.5
+    ("lam", list, field(default_factory=lambda: [2.0, 1.0])),  # K = [2, 1], Sec. 3.5
+    ("fhat", bool, field(default=True)),  # Sec. 3.5: fhat = f (the plant's model)
+    ("robust", bool, field(default=False)),  # Sec. 3.5: v = 0
+    ("fM", float, field(default=0.0)),  # bound of the robust term (3.17)/(4.14)/(6.22)
+    ("tauM", float, field(default=0.0)),  # (4.14)
+    ("open_loop", bool, field(default=False)),  # u = the plant's inverse dynamics along the reference
+] + _kind_fields(blocks.LAWS), bases=(_ControllerBase,))
+Controller.__module__, Controller.__doc__ = __name__, _ControllerBase.__doc__
 
 
 @dataclass
@@ -462,25 +296,25 @@ MAX_BYTES_DEFAULT = 4 << 30
 ENV_MAX_BYTES = "SATEXP_MAX_BYTES"
 
 
-@dataclass
-class Params:
-    """Every number of one closed loop (mirror of ``sx_params``), nested per block."""
+class _ParamsBase:
+    """Every number of one closed loop (mirror of ``sx_params``), nested per block.
 
-    plant: str = "pendulum"
-    dt: float = 1e-3  # Sec. 3.5, Appendix A time_step
-    t_final: float = 20.0  # horizon [s]
-    bound: float = 1e6  # divergence bound on |plant state|; <= 0 disables
-    x0: list[float] = field(default_factory=lambda: [0.0, 0.0])  # initial [q, q'] (Sec. 3.5: [0, 0])
-    pendulum: Pendulum = field(default_factory=Pendulum)
-    twolink: TwoLink = field(default_factory=TwoLink)
-    flexible: Flexible = field(default_factory=Flexible)
-    flexible_arm: FlexibleArm = field(default_factory=FlexibleArm)
-    actuator: Actuator = field(default_factory=Actuator)
-    reference: Reference = field(default_factory=Reference)
-    controller: Controller = field(default_factory=Controller)
-    nn: NN = field(default_factory=NN)
-    fast: FastLoop = field(default_factory=FastLoop)
-    nnf: NN = field(default_factory=lambda: NN(n_hidden=20, S=0.001, k=1e-6, v0_range=(-15.0, 16.0)))
+    The fields are built from :mod:`satexp.blocks`: ``plant, dt, t_final,
+    bound, x0``, one table per plant kind (its ``TABLE``, under its name),
+    then ``actuator, reference, controller, nn, fast, nnf``.
+    """
+
+    plant: str
+    dt: float
+    t_final: float
+    bound: float
+    x0: list[float]
+    actuator: Any
+    reference: Any
+    controller: Any
+    nn: Any
+    fast: Any
+    nnf: Any
 
     # ----------------------------------------------------------- derived sizes
     @property
@@ -563,16 +397,26 @@ class Params:
         return from_dict(d)
 
 
+Params = make_dataclass("Params", [
+    ("plant", str, field(default="pendulum")),
+    ("dt", float, field(default=1e-3)),  # Sec. 3.5, Appendix A time_step
+    ("t_final", float, field(default=20.0)),  # horizon [s]
+    ("bound", float, field(default=1e6)),  # divergence bound on |plant state|; <= 0 disables
+    ("x0", list, field(default_factory=lambda: [0.0, 0.0])),  # initial [q, q'] (Sec. 3.5: [0, 0])
+] + [(name, cls, field(default_factory=cls)) for name, cls in PLANT_TYPES.items()] + [
+    ("actuator", Actuator, field(default_factory=Actuator)),
+    ("reference", Reference, field(default_factory=Reference)),
+    ("controller", Controller, field(default_factory=Controller)),
+    ("nn", NN, field(default_factory=NN)),
+    ("fast", FastLoop, field(default_factory=FastLoop)),
+    ("nnf", NN, field(default_factory=lambda: NN(n_hidden=20, S=0.001, k=1e-6, v0_range=(-15.0, 16.0)))),
+], bases=(_ParamsBase,))
+Params.__module__, Params.__doc__ = __name__, _ParamsBase.__doc__
+
+
 def _strip_key(msg: str, key: str) -> str:
     """Messages start with their key for the spec's blame; drop it when the caller prints the key."""
     return msg[len(key) + 1:].lstrip() if msg.startswith(key + " ") else msg
-
-
-def _length(v: list[Any], n: int, key: str, why: str, also: str = "") -> Errors:
-    paths = [key, also] if also else [key]
-    if not isinstance(v, (list, tuple)):
-        return [(paths, f"{key} must be a list of {n} numbers ({why})")]
-    return [] if len(v) == n else [(paths, f"{key} must have {n} entries ({why}), got {len(v)}")]
 
 
 def check_params(p: Params) -> Errors:
@@ -654,10 +498,10 @@ class Sizes:
     off_law: int = 0
 
 
-ACTUATOR_NSTATE = {"saturation": 0, "deadzone": 0, "backlash": 1, "rate_limit": 2, "lock_in_place": 1}
-"""Actuator kind -> state doubles per channel (mirror of the C ops tables)."""
-LAW_NSTATE_PER_JOINT = {"brunovsky": 0, "lagrange": 0, "pid": 1}
-"""Tracking law -> its continuous states per joint (mirror of ``sx_law_ops.nstate``)."""
+ACTUATOR_NSTATE = {name: int(m.NSTATE) for name, m in blocks.ACTUATORS.items()}
+"""Actuator kind -> state doubles per channel (``NSTATE`` of its module; checked against C at import)."""
+LAW_NSTATE_PER_JOINT = {name: int(m.NSTATE_PER_JOINT) for name, m in blocks.LAWS.items()}
+"""Tracking law -> its continuous states per joint (``NSTATE_PER_JOINT`` of its module)."""
 
 
 def sizes(p: Params) -> Sizes:
@@ -752,10 +596,9 @@ def size_errors(p: Params) -> Errors:
 
 
 # ------------------------------------------------------------ from a dict
-_NESTED: dict[str, type] = {
-    "pendulum": Pendulum, "twolink": TwoLink, "flexible": Flexible, "flexible_arm": FlexibleArm, "actuator": Actuator,
-    "reference": Reference, "controller": Controller, "nn": NN, "fast": FastLoop, "nnf": NN,
-}
+_NESTED: dict[str, type] = {f.name: f.type for f in dataclasses.fields(Params)  # type: ignore[misc]
+                            if isinstance(f.type, type) and dataclasses.is_dataclass(f.type)}
+"""Params field -> its table's dataclass (every plant table, actuator, ..., nnf), derived from the fields."""
 
 
 def from_dict(d: dict[str, Any]) -> Params:
@@ -783,36 +626,20 @@ def defaults(plant: str) -> Params:
     Parameters
     ----------
     plant : str
-        ``"pendulum"``, ``"twolink"`` or ``"flexible"``.
+        A plant kind with a ``BASE`` in its module (``"pendulum"``, ``"twolink"``, ``"flexible"``, ...).
 
     Returns
     -------
     Params
         The PD-only case (NNs off); set ``nn.on`` / ``nnf.on`` for the NN case.
     """
-    if plant == "pendulum":
+    mod = blocks.PLANTS.get(plant)
+    if mod is None or getattr(mod, "BASE", None) is None:
+        raise ValueError(f"unknown plant {plant!r}; expected one of {tuple(BASE_PLANTS)}")
+    over = dict(mod.BASE)
+    if plant == "pendulum" and not over:
         return Params()
-    if plant == "twolink":
-        return Params(
-            plant="twolink",
-            t_final=20.0,
-            actuator=Actuator("saturation", 10.0, -10.0, 1.0),  # (4.26)
-            reference=Reference(kind="sine", amp=[1.0, 1.0], omega=1.0, phase=[0.0, math.pi / 2]),
-            x0=[0.0, 0.0, 0.0, 0.0],
-            controller=Controller(law="lagrange", Kv=[500.0, 500.0], lam=[10.0, 10.0], fhat=False),  # Sec. 4.4
-            nn=NN(n_hidden=40, S=2.0, k=0.002),  # (4.28)
-        )
-    if plant == "flexible":
-        return Params(
-            plant="flexible",
-            t_final=18.0,  # Appendix A tfinal
-            actuator=Actuator("saturation", 2.5, -2.5, 1.0),  # (6.47)
-            controller=Controller(law="brunovsky", Kv=[12.0], lam=[1.0, 1.0], fhat=True),  # Sec. 6.6.1, Appendix A
-            nn=NN(n_hidden=10, S=35.0, k=0.6, v0_range=(-20.0, 20.0)),  # (6.48), Sec. 6.6
-            fast=FastLoop(on=True, KF=[-0.01085, 0.1223, 0.0047, 0.0474], epsM=0.01),  # Sec. 6.6.1, (6.49)
-            nnf=NN(n_hidden=20, S=0.001, k=1e-6, v0_range=(-15.0, 16.0)),  # (6.49), Sec. 6.6
-        )
-    raise ValueError(f"unknown plant {plant!r}; expected one of {PLANTS}")
+    return Params().replace(plant=plant, **over)
 
 
 def appendix_flexible() -> Params:
@@ -830,12 +657,10 @@ def appendix_flexible() -> Params:
     return p
 
 
-BASES = {
-    "pendulum": lambda: defaults("pendulum"),
-    "twolink": lambda: defaults("twolink"),
-    "flexible": lambda: defaults("flexible"),
-    "flexible_appendix": appendix_flexible,
-}
+BASE_PLANTS = tuple(n for n, m in blocks.PLANTS.items() if getattr(m, "BASE", None) is not None)
+"""Plants whose module gives the text's case (``BASE``): each is a named base of the specs."""
+BASES: dict[str, Any] = {**{n: (lambda n=n: defaults(n)) for n in BASE_PLANTS},
+                         "flexible_appendix": appendix_flexible}
 
 
 def base(name: str) -> Params:

@@ -1,22 +1,23 @@
 """The numpy reference engine: the same algorithm as the C core, written for reading.
 
-It mirrors the C core block for block, op for op -- one module per C file:
+It mirrors the C core op for op.  The composition and the parts that are not
+block kinds are here, one module per C file; every plant, actuator and law
+has its reference ops in its own module of :mod:`satexp.blocks`, found
+through that package's registry (the twin of ``sx_blocks.c``):
 
-=====================  =========================
-reference module       C core
-=====================  =========================
-``sim``                ``sx_sim.c`` (composition)
-``blocks``             ``sx_blocks.c`` (kind -> block)
-``plant_pendulum``     ``sx_plant_pendulum.c``
-``plant_twolink``      ``sx_plant_twolink.c``
-``plant_flexible``     ``sx_plant_flexible.c``
-``law_brunovsky``      ``sx_law_brunovsky.c``
-``law_lagrange``       ``sx_law_lagrange.c``
-``fast``               ``sx_fast.c``
-``nn``                 ``sx_nn.c``
-``actuators``          ``sx_actuator.c``
-``linalg``, ``rk4``    ``sx_linalg.c``, ``sx_rk4.c``
-=====================  =========================
+==========================  =========================
+module                      C core
+==========================  =========================
+``sim``                     ``sx_sim.c`` (composition)
+``satexp.blocks``           ``sx_blocks.c`` (kind -> block)
+``satexp.blocks.plant_*``   ``sx_plant_*.c``
+``satexp.blocks.law_*``     ``sx_law_*.c``
+``satexp.blocks.actuator_*`` ``sx_actuator.c``
+``fast``                    ``sx_fast.c``
+``nn``                      ``sx_nn.c``
+``rk4``                     ``sx_rk4.c``
+``satexp.blocks.linalg``    ``sx_linalg.c``
+==========================  =========================
 
 Arithmetic.  Vectors are plain Python lists of floats, and every sum is taken
 left to right with ``math`` (C's libm) for exp/sin/cos -- the same operations

@@ -12,7 +12,7 @@ plant's ``fast`` hook (Sec. 6.2).
 from __future__ import annotations
 
 from ...core.params import Params
-from .linalg import Vec, dot, mat_mul, mat_vec, norm, sign
+from ...blocks.linalg import Vec, dot, mat_mul, mat_vec, norm, sign
 from .nn import nn_output, sigma
 
 

@@ -4,7 +4,7 @@ from __future__ import annotations
 
 import math
 
-from .linalg import Vec, mat_tvec
+from ...blocks.linalg import Vec, mat_tvec
 
 
 def sigma(V: Vec, v0: Vec, n_in: int, L: int, x: Vec) -> Vec:

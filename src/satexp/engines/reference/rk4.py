@@ -4,11 +4,9 @@ from __future__ import annotations
 
 from collections.abc import Callable
 
-Vec = list[float]
+from ...blocks.linalg import RhsError, Vec
 
-
-class RhsError(ArithmeticError):
-    """A right-hand side could not be evaluated (a singular mass matrix): a divergence."""
+__all__ = ["RhsError", "rk4_step"]
 
 
 def rk4_step(f: Callable[[float, Vec], Vec], t: float, h: float, x: Vec) -> Vec:

@@ -16,13 +16,13 @@ from dataclasses import dataclass, field
 
 import numpy as np
 
+from ...blocks import ACTUATORS, LAWS, PLANTS
 from ...core.params import Params, Sizes, sizes
 from ...core.result import SimResult, divergence_message
 from ...core.signals import catalogue
 from ...core.weights import Weights
 from . import fast
-from .blocks import ACTUATORS, LAWS, PLANTS
-from .linalg import Vec, norm
+from ...blocks.linalg import Vec, norm
 from .nn import comp_output, tuning_rk4
 from .rk4 import RhsError, rk4_step
 
@@ -138,8 +138,10 @@ def output(inst: Instance, ref: Vec, k: int, held: Held) -> Signals:
             out[key] = fo[key]  # type: ignore[assignment]
         out["nnf_wnorm"] = norm(WF) if p.nnf.on else inst.wfnorm0
         out["nnf_W"] = list(WF)
-    if z.nlaw:
-        out["u_i"] = lo["u_i"]  # type: ignore[assignment]
+    for sig in inst.law.SIGNALS:  # type: ignore[attr-defined]  # signals the law adds (the PID's u_i)
+        out[sig.name] = lo[sig.name]  # type: ignore[assignment]
+    for sig in inst.plant.SIGNALS:  # type: ignore[attr-defined]  # states the plant shows (sx_signal_desc, SX_SRC_PLANT)
+        out[sig.name] = x[sig.state:sig.state + len(sig.component_labels(z.nj))]
     return out
 
 

@@ -11,6 +11,10 @@ import math
 Vec = list[float]
 
 
+class RhsError(ArithmeticError):
+    """A right-hand side could not be evaluated (a singular mass matrix): a divergence."""
+
+
 def mat_vec(A: Vec, m: int, n: int, x: Vec) -> Vec:
     """y = A x for row-major A [m x n] (``sx_mat_vec``)."""
     y = []

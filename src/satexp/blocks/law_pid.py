@@ -1,6 +1,6 @@
 """PID = the PD law of the plant's family plus an integral term, with the anti-windup schemes of Sec. 1.2.
 
-The mirror of ``sx_law_pid.c``.  u_p = w of the PD law (3.9) or (4.7), e_i =
+Parameters, metadata and reference ops; C twin ``sx_law_pid.c``.  u_p = w of the PD law (3.9) or (4.7), e_i =
 y_d - y per joint, u_i the integrator state (torque units):
 
 =====================  ==========================================  ==========================
@@ -23,24 +23,74 @@ by the plant's RK4 step.  The choices the text leaves open: docs/fidelity.md.
 
 from __future__ import annotations
 
-from ...core.params import Params, pid_base_law
+import math
+from typing import Any
+
 from . import law_brunovsky, law_lagrange
+from ._base import Errors, Field, PlantParams, Signal, length, per_joint
 from .linalg import Vec
+
+ANTIWINDUP = ("none", "vlpi", "conditional", "limited", "tracking_a", "tracking_b", "modified_tracking")
+"""Anti-windup schemes of Sec. 1.2 (``sx_antiwindup_kind``)."""
+
+NAME = "pid"
+C_ENUM = "SX_LAW_PID"
+C_VALUE = 3
+NSTATE_PER_JOINT = 1
+"""Continuous states per joint (``sx_law_ops.nstate``), checked against ``sx_sim_sizes`` at import."""
+FIELDS: tuple[Field, ...] = (
+    Field("antiwindup", "none", "the scheme of Sec. 1.2 (ANTIWINDUP)"),
+    Field("Ki", [0.0], "u_i' = Ki (y_d - y) + anti-windup"),
+    Field("Tt", 1.0, "tracking time constant T_t (Figs. 1.3-1.5)"),
+    Field("u_min", -5.0, "the controller's model of the command range (3.31)"),
+    Field("u_max", 5.0, ""),
+)
+"""Its own fields of the ``controller`` table (``sx_controller_params``)."""
+SIGNALS: tuple[Signal, ...] = (Signal("u_i", "controller", per_joint("u_i"), "N·m",
+                                    "PID integrator output u_i, after its anti-windup scheme (Sec. 1.2)"),)
+
+
+def available(pt: type[PlantParams]) -> bool:
+    """Every plant: the PD law of its family (:func:`base_law`) plus an integral term."""
+    return True
+
+
+def validate(c: Any, key: str, nj: int) -> Errors:
+    """Checks of its own fields (the C ops' ``check``)."""
+    errs: Errors = []
+    if c.antiwindup not in ANTIWINDUP:
+        errs.append(([f"{key}.antiwindup"], f"{key}.antiwindup must be one of {', '.join(ANTIWINDUP)}, "
+                     f"got {c.antiwindup!r}"))
+    errs += length(c.Ki, nj, f"{key}.Ki", "one integral gain per joint", also="plant")
+    if isinstance(c.Ki, (list, tuple)) and not all(k >= 0 for k in c.Ki):
+        errs.append(([f"{key}.Ki"], f"{key}.Ki must be >= 0, got {list(c.Ki)!r}"))
+    if not (c.Tt > 0 and math.isfinite(c.Tt)):
+        errs.append(([f"{key}.Tt"], f"{key}.Tt (tracking time constant) must be > 0, got {c.Tt!r}"))
+    if not c.u_min < c.u_max:
+        errs.append(([f"{key}.u_min", f"{key}.u_max"],
+                     f"{key}.u_min must be < {key}.u_max, got {c.u_min!r} >= {c.u_max!r}"))
+    return errs
+
+
+def base_law(pt: type[PlantParams]) -> str:
+    """The PD law the PID law extends on a plant: ``"brunovsky"`` or ``"lagrange"`` (``sx_law_pid.c``)."""
+    return "brunovsky" if law_brunovsky.available(pt) else "lagrange"
+
 
 NHELD = 3  # held per joint: [rate = Ki e_i, u_p, vlpi's clamped u_i]
 
 
-def nstate(p: Params) -> int:
+def nstate(p: Any) -> int:
     """One integrator per joint."""
     return p.nj
 
 
-def init(p: Params) -> Vec:
+def init(p: Any) -> Vec:
     """u_i(0) = 0."""
     return [0.0] * p.nj
 
 
-def sat_c(p: Params, v: float) -> float:
+def sat_c(p: Any, v: float) -> float:
     """The controller's model of the command range [u_min, u_max]."""
     c = p.controller
     if v > c.u_max:
@@ -50,14 +100,14 @@ def sat_c(p: Params, v: float) -> float:
     return v
 
 
-def dz_c(p: Params, v: float) -> float:
+def dz_c(p: Any, v: float) -> float:
     """Its dead zone, dz_c(v) = v - sat_c(v) (Figs. 1.3, 1.4b)."""
     return v - sat_c(p, v)
 
 
-def output(p: Params, plant: object, x: Vec, ref: Vec, xc: Vec) -> dict[str, object]:
+def output(p: Any, plant: object, x: Vec, ref: Vec, xc: Vec) -> dict[str, object]:
     """The PD law's signals with w = the PID command; ``held`` [3 nj], ``u_i`` [nj]."""
-    brunovsky = pid_base_law(p.plant) == "brunovsky"
+    brunovsky = base_law(p.plant_type) == "brunovsky"
     lo = (law_brunovsky if brunovsky else law_lagrange).output(p, plant, x, ref)
     c = p.controller
     e, w = lo["e"], lo["w"]
@@ -95,7 +145,7 @@ def output(p: Params, plant: object, x: Vec, ref: Vec, xc: Vec) -> dict[str, obj
     return lo
 
 
-def rhs(p: Params, held: Vec, xc: Vec) -> Vec:
+def rhs(p: Any, held: Vec, xc: Vec) -> Vec:
     """u_i' with the held inputs."""
     c = p.controller
     nj = p.nj
@@ -120,7 +170,7 @@ def rhs(p: Params, held: Vec, xc: Vec) -> Vec:
     return out
 
 
-def commit(p: Params, held: Vec, xc: Vec) -> Vec:
+def commit(p: Any, held: Vec, xc: Vec) -> Vec:
     """VLPI: the integrator takes the clamped value the output used (before the RK4 step)."""
     if p.controller.antiwindup != "vlpi":
         return xc
