@@ -22,7 +22,7 @@ from satexp.core.params import Actuator, ParamError
 from satexp.core.weights import weights_for
 from satexp.engines import simulate
 from satexp.engines.cbinding import _check, _fill_struct, ffi, lib
-from satexp.engines.reference.blocks import ACTUATORS
+from satexp.blocks import ACTUATORS
 from satexp.experiments import load_experiment
 
 

@@ -18,7 +18,7 @@ from satexp.core.trajectory import reference_rows
 from satexp.core.weights import weights_for
 from satexp.engines import simulate
 from satexp.engines.cbinding import CoreSim, ffi, lib, to_c_params
-from satexp.engines.reference import plant_flexible, plant_pendulum, plant_twolink
+from satexp.blocks import plant_flexible, plant_pendulum, plant_twolink
 from satexp.experiments import load_experiment
 from satexp.experiments.metrics import case_metrics
 

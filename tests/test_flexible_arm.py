@@ -23,7 +23,8 @@ from conftest import require_core
 from satexp.core import params
 from satexp.core.weights import weights_for
 from satexp.engines import simulate
-from satexp.engines.reference import fast, plant_flexible, plant_flexible_arm
+from satexp.blocks import plant_flexible, plant_flexible_arm
+from satexp.engines.reference import fast
 from satexp.engines.reference.rk4 import rk4_step
 from satexp.experiments import load_experiment
 

@@ -14,8 +14,9 @@ from scipy.integrate import solve_ivp
 
 from satexp.core import params
 from satexp.engines import simulate
-from satexp.engines.reference import plant_twolink
-from satexp.engines.reference.actuators import Saturation, delta
+from satexp.blocks import plant_twolink
+from satexp.blocks import actuator_saturation as Saturation
+from satexp.blocks._actuator import delta
 from satexp.engines.cbinding import ffi, lib, to_c_params
 from satexp.core.weights import MsvcRand, weights_for
 

@@ -41,6 +41,7 @@ from .. import blocks
 from ..blocks._base import Errors, PlantParams
 from ..blocks._base import length as _length
 from ..errors import SatexpError
+from .signals import catalogue
 
 __all__ = ["ACTUATORS", "ANTIWINDUP", "Actuator", "Controller", "Errors", "FastLoop", "NN", "PLANTS", "PLANT_TYPES",
            "ParamError", "Params", "PlantParams", "Reference", "Sizes", "base", "check_params", "defaults",
@@ -85,7 +86,8 @@ def _kind_fields(mods: Any) -> list[tuple[str, Any, Any]]:
         for fl in m.FIELDS:
             d = fl.default
             dflt = field(default_factory=lambda d=d: list(d)) if isinstance(d, list) else field(default=d)
-            out.append((fl.name, type(d), dflt))
+            tp = list[float] if isinstance(d, list) else type(d)
+            out.append((fl.name, tp, dflt))
     return out
 
 
@@ -97,11 +99,6 @@ class _ActuatorBase:
     own fields (``FIELDS`` of its module: the dead zone's breakpoints, the
     backlash width, the slew rate, the failure time, ...).
     """
-
-    kind: str
-    tau_max: float
-    tau_min: float
-    slope: float
 
     def validate(self, key: str) -> Errors:
         """Domain checks (the C core's actuator check): the limits, then the kind's own."""
@@ -183,12 +180,6 @@ class _ControllerBase:
     u_min, u_max``).
     """
 
-    law: str
-    Kv: list[float]
-    lam: list[float]
-    fM: float
-    tauM: float
-
     def validate(self, key: str, plant: str, nj: int) -> Errors:
         """Domain checks; the law must be available for ``plant``."""
         if self.law not in blocks.LAWS:
@@ -217,8 +208,8 @@ class _ControllerBase:
 
 Controller = make_dataclass("Controller", [
     ("law", str, field(default="brunovsky")),
-    ("Kv", list, field(default_factory=lambda: [10.0])),  # Sec. 3.5
-    ("lam", list, field(default_factory=lambda: [2.0, 1.0])),  # K = [2, 1], Sec. 3.5
+    ("Kv", list[float], field(default_factory=lambda: [10.0])),  # Sec. 3.5
+    ("lam", list[float], field(default_factory=lambda: [2.0, 1.0])),  # K = [2, 1], Sec. 3.5
     ("fhat", bool, field(default=True)),  # Sec. 3.5: fhat = f (the plant's model)
     ("robust", bool, field(default=False)),  # Sec. 3.5: v = 0
     ("fM", float, field(default=0.0)),  # bound of the robust term (3.17)/(4.14)/(6.22)
@@ -303,18 +294,6 @@ class _ParamsBase:
     bound, x0``, one table per plant kind (its ``TABLE``, under its name),
     then ``actuator, reference, controller, nn, fast, nnf``.
     """
-
-    plant: str
-    dt: float
-    t_final: float
-    bound: float
-    x0: list[float]
-    actuator: Any
-    reference: Any
-    controller: Any
-    nn: Any
-    fast: Any
-    nnf: Any
 
     # ----------------------------------------------------------- derived sizes
     @property
@@ -402,7 +381,7 @@ Params = make_dataclass("Params", [
     ("dt", float, field(default=1e-3)),  # Sec. 3.5, Appendix A time_step
     ("t_final", float, field(default=20.0)),  # horizon [s]
     ("bound", float, field(default=1e6)),  # divergence bound on |plant state|; <= 0 disables
-    ("x0", list, field(default_factory=lambda: [0.0, 0.0])),  # initial [q, q'] (Sec. 3.5: [0, 0])
+    ("x0", list[float], field(default_factory=lambda: [0.0, 0.0])),  # initial [q, q'] (Sec. 3.5: [0, 0])
 ] + [(name, cls, field(default_factory=cls)) for name, cls in PLANT_TYPES.items()] + [
     ("actuator", Actuator, field(default_factory=Actuator)),
     ("reference", Reference, field(default_factory=Reference)),
@@ -536,8 +515,6 @@ def sizes(p: Params) -> Sizes:
 
 def signal_width(p: Params) -> int:
     """Doubles written per sample into the signal columns (every signal, plus t)."""
-    from .signals import catalogue  # (signals imports this module)
-
     return 1 + sum(info.width for info in catalogue(p))
 
 

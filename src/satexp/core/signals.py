@@ -4,13 +4,27 @@ This catalogue is the single description of what the engines write and what
 the recorder, the signals file and the metrics read.  Each signal belongs to a
 block of the diagram (Figs. 3.1, 4.1, 6.2), which is also its entity path in
 the Rerun recording: ``/<case>/<block>/<name>``.
+
+It is the Python half of the C core's signal-descriptor table (``sx_signal_desc``:
+``base_signals`` in ``sx_sim.c``, ``sx_fast_signals`` in ``sx_fast.c``, and the
+``signals`` of a law's or a plant's ops), in the same order: the signals every
+configuration writes, the law's own (:data:`satexp.blocks.LAWS`, ``SIGNALS``),
+the fast loop's where the plant has a fast subsystem, and the plant's own
+(:data:`satexp.blocks.PLANTS`, ``SIGNALS``: states beyond ``[q, q']``).  The
+names and widths are checked against ``sx_signal_table`` for every plant at
+import of :mod:`satexp.engines.cbinding`; the reference engine writes every
+signal of this catalogue.
 """
 
 from __future__ import annotations
 
 from dataclasses import dataclass
+from typing import TYPE_CHECKING
 
-from .params import Params
+from .. import blocks
+
+if TYPE_CHECKING:  # only for the annotations: this module is below satexp.core.params
+    from .params import Params
 
 
 @dataclass(frozen=True)
@@ -85,9 +99,9 @@ def catalogue(p: Params) -> list[SignalInfo]:
         SignalInfo("nn_W", "nn", "weights", tuple(f"W[{i},{k}]" for i in range(p.nn.n_hidden + 1) for k in range(nj)),
                    "1", "second-layer weights W, row-major [(L+1) x nj]"),
     ]
-    if p.controller.law == "pid":
-        out.append(SignalInfo("u_i", "controller", "u_i", tuple(f"u_i{i}" for i in j), tu,
-                              "PID integrator output u_i, after its anti-windup scheme (Sec. 1.2)"))
+    law = blocks.LAWS.get(p.controller.law)
+    for sig in (law.SIGNALS if law is not None else ()):
+        out.append(SignalInfo(sig.name, sig.block, sig.name, sig.component_labels(nj), sig.unit, sig.doc))
     if p.nfast:
         nwf = p.nnf.n_hidden + 1
         z = ("zeta1_1", "zeta1_2", "zeta2_1", "zeta2_2")
@@ -116,11 +130,6 @@ def catalogue(p: Params) -> list[SignalInfo]:
                        "tip position: the reflected tip q_r - w(L)/L of Sec. 6.2; w(L) = 0 for the pinned-pinned "
                        "modes of Sec. 6.6, so the tip is the joint angle q_r (Figs. 6.3, 6.6, 6.11, 6.14)"),
         ]
+    for sig in blocks.PLANTS[p.plant].SIGNALS:  # the plant's own states beyond [q, q'] (SX_SRC_PLANT)
+        out.append(SignalInfo(sig.name, sig.block, sig.name, sig.component_labels(nj), sig.unit, sig.doc))
     return out
-
-
-SIGNAL_NAMES_BASE = ("x", "xd", "e", "r", "w", "v", "u", "tau", "delta", "tau_needed", "nn_out", "nn_wnorm", "nn_W")
-SIGNAL_NAMES_LAW = ("u_i",)
-"""Written only where the law has states (the PID law)."""
-SIGNAL_NAMES_FAST = ("zeta", "zeta_hat", "zeta_tilde", "xi_bar", "qf", "qf_dot", "w_F", "v_F", "u_F",
-                     "tau_F", "delta_F", "nnf_out", "nnf_wnorm", "nnf_W", "tip")

@@ -67,7 +67,8 @@ def cdef_from_header(text: str) -> str:
     body = "\n".join(ln for ln in body.splitlines() if ln.strip() != "}")
     for k, v in macros.items():
         body = re.sub(rf"\b{k}\b", v, body)
-    return body
+    # and the integer macros themselves, as constants of the module (lib.SX_MAX_SIGNALS)
+    return body + "\n" + "".join(f"#define {k} {v}\n" for k, v in macros.items())
 
 
 def compile_flags() -> list[str]:

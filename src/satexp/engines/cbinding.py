@@ -14,9 +14,10 @@ from typing import Any
 
 import numpy as np
 
-from ..core.params import Params
+from .. import blocks
+from ..core.params import BASES, Params, sizes
 from ..core.result import SimResult, divergence_message
-from ..core.signals import SIGNAL_NAMES_BASE, SIGNAL_NAMES_FAST, SIGNAL_NAMES_LAW, catalogue
+from ..core.signals import catalogue
 from ..core.weights import Weights
 
 try:  # the binding is built by `make`
@@ -74,8 +75,16 @@ def _wptr(a: np.ndarray) -> Any:
     return ffi.cast("double *", ffi.from_buffer(a, require_writable=True))
 
 
+_KIND_ENUMS = {"sx_plant_kind": blocks.PLANTS, "sx_actuator_kind": blocks.ACTUATORS, "sx_law_kind": blocks.LAWS}
+"""The block enums of the C core -> the registry of :mod:`satexp.blocks` (each module names its ``C_ENUM``)."""
+
+
 def _enum_value(ctype: Any, value: Any, key: str) -> int:
-    """The enumerator of ``ctype`` whose name ends with ``_<VALUE>``: ``"twolink"`` -> SX_PLANT_TWOLINK."""
+    """The C value of ``value``: a block kind through its module's ``C_ENUM`` (``"twolink"`` ->
+    ``SX_PLANT_TWOLINK``); another enum (anti-windup scheme, ...) by the enumerator ending ``_<VALUE>``."""
+    reg = _KIND_ENUMS.get(ctype.cname.removeprefix("enum ").strip())
+    if reg is not None and str(value) in reg:
+        return int(ctype.relements[reg[str(value)].C_ENUM])
     want = f"_{str(value).upper()}"
     hits = [v for name, v in ctype.relements.items() if name.endswith(want)]
     if len(hits) != 1:
@@ -140,6 +149,86 @@ def to_c_params(p: Params) -> Any:
     c = ffi.new("sx_params *")
     _fill_struct(c[0], p, ffi.typeof("sx_params"), "")
     return c
+
+
+class CoreMismatch(RuntimeError):
+    """The Python blocks (:mod:`satexp.blocks`) and the C core disagree: a kind, a size, a label or a signal."""
+
+
+def signal_table(cp: Any) -> list[tuple[str, int, int]]:
+    """``sx_signal_table`` of a filled ``sx_params``: (name, width, column offset in ``sx_signals``) per signal."""
+    out = ffi.new("sx_signal_info[]", lib.SX_MAX_SIGNALS)
+    n = ffi.new("int *")
+    _check(lib.sx_signal_table(cp, out, lib.SX_MAX_SIGNALS, n), "sx_signal_table")
+    return [(ffi.string(out[i].name).decode(), int(out[i].width), int(out[i].column)) for i in range(n[0])]
+
+
+def _example(plant: str) -> Params:
+    """A valid configuration of ``plant``: its own base, else the first base it runs on."""
+    if plant in BASES:
+        return BASES[plant]()
+    for make in BASES.values():
+        p = make()
+        p.plant = plant
+        if not p.errors():
+            return p
+    raise CoreMismatch(f"plant {plant!r}: no base parameter set validates for it")  # pragma: no cover
+
+
+def check_blocks() -> None:
+    """Check :mod:`satexp.blocks` against the C core, once (at import).
+
+    The enumerators (``relements``) of every block enum; every plant's sizes
+    (``sx_sim_sizes`` against :func:`satexp.core.params.sizes`), state labels
+    (``sx_state_label``) and signals (``sx_signal_table`` against the
+    catalogue); every actuator's ``NSTATE`` (``sx_actuator_nstate``); every
+    law's states and signals on a plant it runs on.
+
+    Raises
+    ------
+    CoreMismatch
+        Naming the kind and what differs.
+    """
+    for cname, reg in _KIND_ENUMS.items():
+        have = dict(ffi.typeof(cname).relements)
+        want = {m.C_ENUM: int(m.C_VALUE) for m in reg.values()}
+        if have != want:
+            raise CoreMismatch(f"{cname}: the C core has {sorted(have.items())}, satexp.blocks {sorted(want.items())}")
+    fields = [f for f, _ in ffi.typeof("sx_sizes").fields]
+    configs: list[Params] = []
+    for name, mod in blocks.PLANTS.items():
+        p = _example(name)
+        configs.append(p)
+        cp = to_c_params(p)
+        labels = [ffi.string(lib.sx_state_label(cp, i)).decode() for i in range(p.nx)]
+        if labels != list(mod.labels):
+            raise CoreMismatch(f"plant {name!r}: state labels {list(mod.labels)} vs C {labels}")
+    for lname, law in blocks.LAWS.items():
+        for name in blocks.PLANTS:
+            q = _example(name)
+            if law.available(q.plant_type) and q.controller.law != lname:
+                q.controller.law = lname
+                if not q.errors():
+                    configs.append(q)
+                    break
+    for p in configs:
+        cp = to_c_params(p)
+        z = ffi.new("sx_sizes *")
+        _check(lib.sx_sim_sizes(cp, z), "sx_sim_sizes")
+        py = sizes(p)
+        bad = [f for f in fields if getattr(z, f) != getattr(py, f)]
+        if bad:
+            raise CoreMismatch(f"plant {p.plant!r}, law {p.controller.law!r}: sizes {bad} differ "
+                               f"(C {[getattr(z, f) for f in bad]}, Python {[getattr(py, f) for f in bad]})")
+        c_sig = [(nm, w) for nm, w, _ in signal_table(cp)]
+        py_sig = [(i.name, i.width) for i in catalogue(p)]
+        if c_sig != py_sig:
+            raise CoreMismatch(f"plant {p.plant!r}, law {p.controller.law!r}: signals {py_sig} vs C {c_sig}")
+    a = ffi.new("sx_actuator_params *")
+    for name, mod in blocks.ACTUATORS.items():
+        a.kind = int(mod.C_VALUE)
+        if lib.sx_actuator_nstate(a) != mod.NSTATE:
+            raise CoreMismatch(f"actuator {name!r}: NSTATE {mod.NSTATE} vs C {lib.sx_actuator_nstate(a)}")
 
 
 class CoreSim:
@@ -218,24 +307,26 @@ class CoreSim:
         the same page offset, and the ~30 streams the core writes per sample then
         fight over the same L1 cache sets (measured: about 2x slower).
         """
-        z, p = self._sz, self.p
+        p = self.p
         cols: dict[str, np.ndarray] = {}
         sig = ffi.new("sx_signals *")
         infos = catalogue(p)
+        table = signal_table(self._cp)
+        if [(i.name, i.width) for i in infos] != [(nm, w) for nm, w, _ in table]:  # pragma: no cover - import check
+            raise CoreMismatch(f"signals of {p.plant!r}: catalogue {[i.name for i in infos]} vs C {[t[0] for t in table]}")
         shapes = [(n, i.width) if (i.width > 1 or i.name in ("nn_W", "nnf_W")) else (n,) for i in infos]
-        sizes = [int(np.prod(sh)) for sh in shapes]
+        sizes_ = [int(np.prod(sh)) for sh in shapes]
         offsets, off = [], 0
-        for k, sz in enumerate(sizes + [n]):
+        for k, sz in enumerate(sizes_ + [n]):
             off += (-off - 8 * k) % 512  # column k starts at byte -64*k mod 4096
             offsets.append(off)
             off += sz
         buf = np.empty(off)
-        for info, sh, o, sz in zip(infos, shapes, offsets, sizes):
+        base = ffi.cast("char *", sig)
+        for info, (_, _, column), sh, o, sz in zip(infos, table, shapes, offsets, sizes_):
             arr = buf[o : o + sz].reshape(sh)
             cols[info.name] = arr
-            setattr(sig, info.name, _wptr(arr))
-        names = SIGNAL_NAMES_BASE + (SIGNAL_NAMES_FAST if z.nfast else ()) + (SIGNAL_NAMES_LAW if z.nlaw else ())
-        assert set(cols) == set(names)
+            ffi.cast("double **", base + column)[0] = _wptr(arr)  # the pointer of sx_signals at that offset
         tcol = buf[offsets[-1] : offsets[-1] + n]
         sig.t = _wptr(tcol)
         return cols, tcol, sig
@@ -261,3 +352,7 @@ class CoreSim:
             wf["WF"] = np.frombuffer(ffi.buffer(lib.sx_sim_weights_F(self.sim), 8 * z.nwf)).reshape(-1, 1).copy()
         return SimResult(t=tcol[:k], signals=signals, status=status, message=message, engine="c",
                          weights_final=wf)
+
+
+if lib is not None:
+    check_blocks()
