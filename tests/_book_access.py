@@ -59,6 +59,7 @@ spec_mod = _import("satexp.experiments.spec", "satexp.spec")
 weights_mod = _import("satexp.core.weights", "satexp.weights")
 reference_mod = _import("satexp.engines.reference", "satexp.reference")
 cbinding_mod = _import("satexp.engines.cbinding", "satexp.engine")
+blocks_mod = _import("satexp.blocks")
 
 Params = params_mod.Params
 load_spec = spec_mod.load_spec
@@ -175,6 +176,10 @@ FIELD: dict[str, str] = {
     "nnf_v_range": "nnf.v_range",
     "nnf_v0_range": "nnf.v0_range",
 }
+# Fields nobody typed a name for (a new block kind's): their Params path is their name.  The book
+# tests need no hand edit for a new kind -- its fields are NA wherever the kind is not live
+# (:func:`unused`), and its own cases are the kind's (see test_book_numbers.py).
+FIELD_TYPED = dict(FIELD)
 # derived sizes (read-only properties today)
 DERIVED: dict[str, str] = {
     "nj": "nj",
@@ -183,6 +188,25 @@ DERIVED: dict[str, str] = {
     "nnf_in": "nnf_in",
     "n_samples": "n_samples",
 }
+
+
+def _derive_fields() -> None:
+    named = set(FIELD.values())
+    for path in leaf_paths():
+        if path not in named:
+            FIELD[path] = path
+
+
+def unused(p: Any) -> set[str]:
+    """Semantic names of the fields case ``p`` does not use: those of the block kinds it does not run
+    (:func:`satexp.blocks.unused_fields`, from the registry)."""
+    paths = blocks_mod.unused_fields(p)
+    return {name for name, path in FIELD.items() if path in paths}
+
+
+def kinds(p: Any) -> tuple[str, str, str]:
+    """(plant, actuator kind, law) of a case."""
+    return (p.plant, p.actuator.kind, p.controller.law)
 
 
 def _path(name: str) -> str:
@@ -225,6 +249,9 @@ def leaf_paths(obj: Any = None, prefix: str = "") -> list[str]:
         else:
             out.append(path)
     return out
+
+
+_derive_fields()
 
 
 # ------------------------------------------------------------------ specs

@@ -19,7 +19,7 @@ from typing import Any
 
 import numpy as np
 import pytest
-from _book_access import FIELD, get, leaf_paths, resolve_cases, shipped_spec_paths, spec_seed
+from _book_access import FIELD, FIELD_TYPED, get, kinds, leaf_paths, resolve_cases, shipped_spec_paths, spec_seed, unused
 
 
 @dataclass(frozen=True)
@@ -464,20 +464,44 @@ def _same(expected: Any, got: Any) -> bool:
 CASES = [(spec, case) for spec in BOOK for case in BOOK[spec]]
 
 
+def _book_kinds() -> tuple[set[str], set[str], set[str]]:
+    """The plants, actuator kinds and laws the table's cases run."""
+    shipped = shipped_spec_paths()
+    resolved = {spec: resolve_cases(spec) for spec in BOOK if spec in shipped}
+    ks = [kinds(resolved[spec][case]) for spec, case in CASES if spec in resolved and case in resolved[spec]]
+    return {k[0] for k in ks}, {k[1] for k in ks}, {k[2] for k in ks}
+
+
+def _new_kind(p: Any, book: tuple[set[str], set[str], set[str]]) -> bool:
+    """A case that runs a block kind none of the table's cases runs: a kind the text does not have
+    (a new plant, actuator or law of docs/extending.md), checked by its own oracle test and by the
+    C-against-reference comparison, not by this table."""
+    return any(k not in known for k, known in zip(kinds(p), book))
+
+
 def test_table_covers_every_shipped_spec_and_case() -> None:
-    shipped = {name: set(resolve_cases(name)) for name in shipped_spec_paths()}
-    assert set(shipped) == set(BOOK), (
-        f"shipped specs {sorted(shipped)} vs the book table {sorted(BOOK)}: type the new spec's numbers "
-        "from the dissertation into tests/test_book_numbers.py")
+    """Every case of the table is shipped; a shipped case outside the table runs a new block kind."""
+    shipped = {name: resolve_cases(name) for name in shipped_spec_paths()}
+    missing = sorted(set(BOOK) - set(shipped))
+    assert not missing, f"the book table has specs {missing} that are not shipped"
+    book = _book_kinds()
     for name, cases in shipped.items():
-        assert cases == set(BOOK[name]), f"{name}: shipped cases {sorted(cases)} vs table {sorted(BOOK[name])}"
+        table = set(BOOK.get(name, {}))
+        assert table <= set(cases), f"{name}: table cases {sorted(table - set(cases))} are not shipped"
+        extra = sorted(c for c in set(cases) - table if not _new_kind(cases[c], book))
+        assert not extra, (
+            f"{name}: shipped cases {extra} run only block kinds of the text: type their numbers "
+            "from the dissertation into tests/test_book_numbers.py")
 
 
 def test_table_covers_every_params_field() -> None:
-    """Every Params leaf has an accessor, and every case's table says something about every field."""
+    """Every Params leaf has an accessor, and every case's table says something about every field it uses."""
     assert sorted(FIELD.values()) == sorted(leaf_paths()), "tests/_book_access.py FIELD is out of date"
+    assert set(FIELD_TYPED.values()) <= set(leaf_paths()), "tests/_book_access.py FIELD names a field that is gone"
+    resolved = {spec: resolve_cases(spec) for spec in BOOK}
     for spec, case in CASES:
-        missing = sorted(set(FIELD) - set(BOOK[spec][case]))
+        p = resolved[spec][case]
+        missing = sorted(set(FIELD) - set(BOOK[spec][case]) - unused(p))
         assert not missing, f"{spec}/{case}: no book entry (or NA reason) for {missing}"
 
 

@@ -77,8 +77,8 @@ def test_divergence_keeps_partial_signals_on_both_engines() -> None:
 def test_every_plant_and_case_kind_is_covered() -> None:
     """The parametrisation above really spans every plant, with and without NN, and open loop."""
     ps = [case(e, c) for e, c in CASES]
-    assert {p.plant for p in ps} == {"pendulum", "twolink", "flexible", "flexible_arm"}
-    for plant in ("pendulum", "twolink", "flexible", "flexible_arm"):
+    assert {p.plant for p in ps} == set(params.PLANTS)  # every plant kind of satexp.blocks
+    for plant in params.PLANTS:
         assert {p.nn.on for p in ps if p.plant == plant} == {False, True}
     assert any(p.controller.open_loop for p in ps)
     assert any(p.nnf.on for p in ps)
