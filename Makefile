@@ -30,16 +30,17 @@ $(LIB): $(OBJ)
 build/sx_driver: csrc/tests/sx_driver.c $(LIB)
 	$(CC) $(CSTD) $(CFLAGS) $(FPFLAGS) -Icsrc $< $(LIB) -lm -o $@
 
-# The binding compiles csrc/sx_*.c straight into satexp._sx (as `pip install .`
-# does through setup.py's cffi_modules); it depends on $(LIB) only so that the
-# core is first compiled on its own with the full -Werror set.
+# One build path: the core is compiled once, into $(LIB), with the full -Werror
+# set; the binding compiles only cffi's glue and links $(LIB) (SATEXP_CORE_LIB),
+# leaving ONE extension module, src/satexp/_sx.*.so.  (`pip install .` without
+# make compiles csrc/ itself through setup.py's cffi_modules.)
 binding: $(LIB)
 	@$(PYTHON) -c "import cffi" 2>/dev/null || $(PYTHON) -m pip install -q --root-user-action=ignore --disable-pip-version-check "cffi>=1.17"
-	SATEXP_CFLAGS="$(CSTD) $(CFLAGS) $(FPFLAGS)" $(PYTHON) src/satexp/engines/_build_ffi.py
+	SATEXP_CORE_LIB=$(LIB) SATEXP_CFLAGS="$(CSTD) $(CFLAGS) $(FPFLAGS)" $(PYTHON) src/satexp/engines/_build_ffi.py
 
 install: binding
 	@$(PYTHON) -c "import numpy, cffi, rerun, rich, setuptools, wheel" 2>/dev/null || $(PYTHON) -m pip install -q --root-user-action=ignore --disable-pip-version-check "numpy>=1.26" "cffi>=1.17" "rerun-sdk==0.41.0" "rich>=13" "setuptools>=68" wheel
-	$(PYTHON) -m pip install -q --root-user-action=ignore --disable-pip-version-check --no-build-isolation --no-deps -e .
+	SATEXP_PREBUILT=1 $(PYTHON) -m pip install -q --root-user-action=ignore --disable-pip-version-check --no-build-isolation --no-deps -e .
 	@command -v pyenv >/dev/null 2>&1 && pyenv rehash || true
 
 test: install

@@ -256,8 +256,8 @@ _derive_fields()
 
 # ------------------------------------------------------------------ specs
 def specs_dir() -> Path:
-    """The folder of the shipped specs: the package's ``SPECS_DIR`` (package data,
-    satexp/experiments/specs) where it exists, else the checkout's experiments/."""
+    """The folder of the shipped specs: the package's ``SPECS_DIR`` (the checkout's experiments/,
+    or the package data satexp/experiments/specs of a wheel)."""
     candidates = []
     try:
         d = getattr(importlib.import_module("satexp.experiments"), "SPECS_DIR", None)
@@ -265,7 +265,7 @@ def specs_dir() -> Path:
         d = None
     if d is not None:
         candidates.append(Path(d))
-    candidates += [ROOT / "src" / "satexp" / "experiments" / "specs", ROOT / "experiments"]
+    candidates += [ROOT / "experiments", ROOT / "src" / "satexp" / "experiments" / "specs"]
     for c in candidates:
         if c.is_dir() and any(c.glob("*.toml")):
             return c

@@ -12,7 +12,13 @@ C sources ``csrc/sx_*.c`` are compiled straight into the extension (no
   ``python -m build`` compile the core with no ``make``;
 * ``make binding`` runs this file as a script (through the shim
   ``src/satexp/_build_ffi.py``): :func:`build` compiles the same ``ffi`` and
-  copies the extension into ``src/satexp/``.
+  copies the extension into ``src/satexp/`` (removing any other build of
+  ``satexp._sx`` there, so the tree holds one extension module).
+
+One compilation of the core: with ``$SATEXP_CORE_LIB`` set (``make binding``
+passes ``build/libsatexp.a``, the core compiled once with the full -Werror
+set) the extension links that library and compiles only cffi's glue; without
+it (the build backend, ``pip install .``) the sources are compiled here.
 
 Compiler flags: ``$SATEXP_CFLAGS`` (the Makefile passes its full
 ``-std=c99 -Wall ... -ffp-contract=off`` set), default :data:`CORE_FLAGS`.
@@ -116,17 +122,24 @@ def make_ffi(relative: bool = True) -> FFI:
         except ValueError:  # another drive (Windows)
             return str(p)
 
+    lib = os.environ.get("SATEXP_CORE_LIB", "")
+    objects: list[str] = []
+    if lib:
+        if not Path(lib).is_file():
+            raise FileNotFoundError(f"$SATEXP_CORE_LIB={lib}: no such library (run `make lib`)")
+        objects, sources = [str(Path(lib).resolve())], []
     out = FFI()
     out.cdef(cdef_from_header(header.read_text(encoding="utf-8")))
     out.set_source(
         "satexp._sx",
         '#include "satexp.h"',
         sources=[_rel(s) for s in sources],
+        extra_objects=objects,
         include_dirs=[_rel(CSRC)],
         extra_compile_args=compile_flags(),
         extra_link_args=shlex.split(os.environ.get("SATEXP_LDFLAGS", "")),
         libraries=["m"],
-        depends=[_rel(header), _rel(CSRC / "sx_internal.h")],
+        depends=[_rel(header), _rel(CSRC / "sx_internal.h")] + objects,  # a new library relinks
     )
     return out
 
@@ -150,6 +163,9 @@ def build() -> Path:
     tmp_dest = dest.with_name(dest.name + ".tmp")
     shutil.copy2(so, tmp_dest)
     os.replace(tmp_dest, dest)  # atomic: a process that has the old .so mapped keeps it intact
+    for other in dest.parent.glob("_sx.*"):  # one extension module in the tree (no stale abi3 build beside it)
+        if other != dest and other.suffix in (".so", ".pyd"):
+            other.unlink()
     return dest
 
 

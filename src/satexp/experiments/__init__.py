@@ -4,8 +4,10 @@
 * :mod:`~satexp.experiments.figures` -- the figures a spec asks for;
 * :mod:`~satexp.experiments.metrics` -- the metrics of one case.
 
-The shipped specs are package data, ``satexp/experiments/specs/*.toml``, so
-they are found from any directory and in an installed wheel.  Discovery (this
+The shipped specs live in the checkout's top-level ``experiments/``; the wheel
+and the sdist map that folder into the package as ``satexp/experiments/specs/``
+(package data, ``setup.py``), so they are found from any directory after
+``pip install`` too.  Discovery (this
 module): ``$SATEXP_EXPERIMENTS`` (an ``os.pathsep``-separated list of
 directories, searched first), then the package's ``specs/``.
 """
@@ -19,8 +21,17 @@ from ..errors import SatexpError
 from .spec import ExperimentSpec, load_spec
 
 ENV_EXPERIMENTS = "SATEXP_EXPERIMENTS"
-SPECS_DIR = Path(__file__).resolve().parent / "specs"
-"""The shipped experiment specs (package data)."""
+def _specs_dir() -> Path:
+    """The package's ``specs/`` in an installed wheel, else the checkout's ``experiments/``."""
+    here = Path(__file__).resolve().parent
+    packaged = here / "specs"
+    if packaged.is_dir():
+        return packaged
+    return here.parents[2] / "experiments"
+
+
+SPECS_DIR = _specs_dir()
+"""The shipped experiment specs (``experiments/`` of the checkout; package data of a wheel)."""
 
 
 def experiment_dirs() -> list[Path]:
