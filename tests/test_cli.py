@@ -98,7 +98,7 @@ def test_bad_spec_file_via_cli(tmp_path: Path, monkeypatch: pytest.MonkeyPatch,
                                capsys: pytest.CaptureFixture[str]) -> None:
     exp = tmp_path / "exps"
     exp.mkdir()
-    text = (Path(__file__).resolve().parents[1] / "src" / "satexp" / "experiments" / "specs" / "pendulum.toml").read_text()
+    text = (Path(__file__).resolve().parents[1] / "experiments" / "pendulum.toml").read_text()
     (exp / "broken.toml").write_text(text.replace('name = "pendulum"', 'name = "broken"')
                                      .replace("S = 5.0 ", 'S = "five" '))
     monkeypatch.setenv("SATEXP_EXPERIMENTS", str(exp))

@@ -239,7 +239,7 @@ def test_recording_written_and_shown(tmp_path: Path, capsys: pytest.CaptureFixtu
 def test_experiments_from_env_var(tmp_path: Path, monkeypatch: pytest.MonkeyPatch) -> None:
     exp = tmp_path / "exps"
     exp.mkdir()
-    text = (Path(__file__).resolve().parents[1] / "src" / "satexp" / "experiments" / "specs" / "pendulum.toml").read_text()
+    text = (Path(__file__).resolve().parents[1] / "experiments" / "pendulum.toml").read_text()
     (exp / "mypend.toml").write_text(text.replace('name = "pendulum"', 'name = "mypend"'))
     monkeypatch.setenv("SATEXP_EXPERIMENTS", str(exp))
     assert run_cli(tmp_path, "run", "mypend", "--no-record", *SHORT) == 0

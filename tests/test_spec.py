@@ -15,7 +15,7 @@ from satexp.experiments import find_experiments
 from satexp.experiments.spec import check_params, load_spec, parse_override, parse_value
 
 REPO = Path(__file__).resolve().parents[1]
-EXPERIMENTS = REPO / "src" / "satexp" / "experiments" / "specs"
+EXPERIMENTS = REPO / "experiments"  # the shipped specs, top level (package data in a wheel)
 SHIPPED = ("pendulum", "twolink", "flexible_sine", "flexible_accel")
 
 TEXT_FIGURES = {
