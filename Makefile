@@ -44,7 +44,7 @@ install: binding
 	@command -v pyenv >/dev/null 2>&1 && pyenv rehash || true
 
 test: install
-	@$(PYTHON) -c "import pytest, xdist, scipy, control, pyarrow, dask, distributed, hypothesis" 2>/dev/null || $(PYTHON) -m pip install -q --root-user-action=ignore --disable-pip-version-check "pytest>=8" "pytest-xdist>=3" "scipy>=1.11" "control>=0.10" "pyarrow>=14" "dask>=2024.1" "distributed>=2024.1" "hypothesis>=6"
+	@$(PYTHON) -c "import pytest, xdist, scipy, control, pyarrow, dask, distributed, hypothesis, importlinter" 2>/dev/null || $(PYTHON) -m pip install -q --root-user-action=ignore --disable-pip-version-check "pytest>=8" "pytest-xdist>=3" "scipy>=1.11" "control>=0.10" "pyarrow>=14" "dask>=2024.1" "distributed>=2024.1" "hypothesis>=6" "import-linter>=2.1"
 	$(PYTHON) -m pytest -q -n 2
 
 bench: lib

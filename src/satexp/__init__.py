@@ -14,7 +14,7 @@ The Python API (:mod:`satexp.api`): :func:`satexp.run` runs an experiment as
 
 from typing import Any
 
-__version__ = "0.2.0"
+from ._version import __version__
 __all__ = ["__version__", "run", "simulate"]
 
 

@@ -107,7 +107,7 @@ def collect(started: str, finished: str | None = None, status: str = "running",
     -------
     dict
     """
-    from .. import __version__
+    from .._version import __version__
 
     return {
         "satexp": __version__,

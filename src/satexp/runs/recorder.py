@@ -8,7 +8,7 @@ parent parses the spec and simulates, then writes each run's ``.rrd`` when
 the parent hands it the computed run (:meth:`RecorderProcess.record`).  The
 parent waits for the file before it commits the registry row, so a run is as
 durable as before.  If the process is gone for any reason, the parent
-records in-process (:func:`satexp.runs.store.record_to`).
+records in-process (:func:`satexp.runs.store.record_to`, :func:`satexp.recording.run.record_output`).
 """
 
 from __future__ import annotations
@@ -102,9 +102,12 @@ def _main(conn: Connection) -> None:  # pragma: no cover - runs in the child (it
 
         from .. import recording  # noqa: F401
         from ..recording import record  # noqa: F401
-    except Exception:  # reported by record_to below, with its own message
+    except Exception:  # reported by record_output below, with its own message
         pass
-    from .store import record_to
+    from ..recording.run import record_output
+    from .envinfo import git_info
+
+    commit = git_info().get("commit") or ""
 
     while True:
         try:
@@ -114,7 +117,7 @@ def _main(conn: Connection) -> None:  # pragma: no cover - runs in the child (it
         if job is None:
             return
         try:
-            record_to(*job)
+            record_output(*job, git_commit=commit)
             conn.send("")
         except SatexpError as e:
             conn.send(str(e))

@@ -3,8 +3,8 @@
 :func:`aggregate` gives n, mean, std, min, max and a 95 % Student-t
 interval of the mean (``scipy.stats.t``) of every metric over the ``ok``
 runs; :func:`write_csv` writes the same table; :func:`write_summary_rrd`
-writes ``<sweep-id>/<sweep-id>.rrd`` (rerun-sdk, imported only there) with the
-metric distributions and the tracking-error envelope over the seeds.
+gathers the metric distributions and the tracking-error envelope over the
+seeds that :mod:`satexp.recording.sweep` writes as ``<sweep-id>/<sweep-id>.rrd``.
 """
 
 from __future__ import annotations
@@ -174,9 +174,8 @@ def envelope(runs_dir: Path, sweep_id: str) -> dict[str, tuple[np.ndarray, np.nd
 def write_summary_rrd(runs_dir: Path, sweep_id: str) -> Path:
     """``<sweep-id>/<sweep-id>.rrd``: metric distributions over the seeds and the e1 envelope.
 
-    Entities: ``metrics/g<grid>/<case>/<metric>`` (one scalar per seed, on
-    the ``seed`` timeline) and ``e1_envelope/g<grid>/<case>/{min,median,max}``
-    (on the ``time`` timeline).
+    The data of the registry and the traces, written by
+    :func:`satexp.recording.sweep.write_sweep_rrd` (its entities and blueprint).
 
     Returns
     -------
@@ -185,15 +184,11 @@ def write_summary_rrd(runs_dir: Path, sweep_id: str) -> Path:
     import json
 
     try:
-        import rerun as rr
-    except ImportError as e:
+        from ..recording.sweep import write_sweep_rrd
+    except ImportError as e:  # pragma: no cover - rerun-sdk is a dependency
         raise SatexpError(f"--record summary needs rerun-sdk ({e}); use --record none") from None
     reg = Registry(runs_dir)
-    path = runs_dir / sweep_id / f"{sweep_id}.rrd"
-    tmp = path.with_name(f".{path.name}.tmp")
-    rec = rr.RecordingStream("satexp-sweep", recording_id=sweep_id)
-    rec.save(str(tmp))
-    per: dict[str, tuple[list[int], list[float]]] = {}
+    per: dict[tuple[int, str, str], tuple[list[int], list[float]]] = {}
     for r in reg.sweep_runs(sweep_id):
         if r["status"] != "ok":
             continue
@@ -202,21 +197,10 @@ def write_summary_rrd(runs_dir: Path, sweep_id: str) -> Path:
         for k, v in r["metrics"].get(case, {}).items():
             if v is None:
                 continue
-            s, vals = per.setdefault(f"metrics/g{g:03d}/{case}/{k}", ([], []))
+            s, vals = per.setdefault((g, case, k), ([], []))
             s.append(int(r["seed"]))
             vals.append(float(v))
-    for ent, (s, vals) in sorted(per.items()):
-        order = np.argsort(s)
-        rr.send_columns(ent, indexes=[rr.TimeColumn("seed", sequence=np.asarray(s)[order])],
-                        columns=rr.Scalars.columns(scalars=np.asarray(vals)[order]), recording=rec)
-    for key, (t, env) in sorted(envelope(runs_dir, sweep_id).items()):
-        gp, _, case = key.partition("-")
-        for i, name in enumerate(("min", "median", "max")):
-            rr.send_columns(f"e1_envelope/{gp}/{case}/{name}", indexes=[rr.TimeColumn("time", duration=t)],
-                            columns=rr.Scalars.columns(scalars=env[i]), recording=rec)
-    rec.flush()
-    rec.disconnect()
-    import os
-
-    os.replace(tmp, path)
-    return path
+    try:
+        return write_sweep_rrd(runs_dir / sweep_id / f"{sweep_id}.rrd", sweep_id, per, envelope(runs_dir, sweep_id))
+    except ImportError as e:
+        raise SatexpError(f"--record summary needs rerun-sdk ({e}); use --record none") from None

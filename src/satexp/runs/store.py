@@ -93,26 +93,10 @@ def _write_json(path: Path, doc: Any) -> None:
 
 
 def summary_markdown(run_id: str, req: RunRequest, out: RunOutput) -> str:
-    """Markdown summary shown in the recording: what, which seed, the key metrics per case."""
-    lines = [f"# {req.meta.get('title', req.experiment)}", "",
-             (f"**{req.meta.get('section', '')}** -- run `{run_id}`, seed `{req.seed}`, engine `{req.engine}`, "
-              f"status **{out.status}**"), ""]
-    if req.meta.get("description"):
-        lines += [req.meta["description"], ""]
-    if out.message:
-        lines += [f"> {out.message}", ""]
-    keys = ["e1_rms", "e1_max", "e1_rms_half2", "sat_frac", "W_norm_final", "qf1_rms", "qf2_rms"]
-    present = [k for k in keys if any(k in o.metrics for o in out.cases.values())]
-    lines += ["| case | " + " | ".join(present) + " |", "|---|" + "---|" * len(present)]
-    for c, o in out.cases.items():
-        vals = [f"{o.metrics[k]:.4g}" if k in o.metrics else "" for k in present]
-        lines.append(f"| {c} | " + " | ".join(vals) + " |")
-    if req.meta.get("assumptions"):
-        lines += ["", "**Assumptions** (not stated in the text):", ""]
-        lines += [f"- {a}" for a in req.meta["assumptions"]]
-    if req.sets:
-        lines += ["", "Overrides: " + ", ".join(f"`--set {s}`" for s in req.sets)]
-    return "\n".join(lines) + "\n"
+    """Markdown summary shown in the recording (:func:`satexp.recording.run.run_summary`)."""
+    from ..recording.run import run_summary
+
+    return run_summary(run_id, req, out)
 
 
 def store(run_dir: Path, run_id: str, req: RunRequest, out: RunOutput, started: str,
@@ -191,22 +175,10 @@ def store(run_dir: Path, run_id: str, req: RunRequest, out: RunOutput, started: 
 
 
 def record_to(path: Path, run_id: str, req: RunRequest, out: RunOutput) -> None:
-    """Write the Rerun recording of a computed run (imports rerun: slow, so only here)."""
-    try:
-        from ..recording import record_run
-    except ImportError as e:
-        raise SatexpError(f"cannot record {path.name}: satexp.recording is not available ({e}); "
-                          "use --no-record") from None
+    """Write the Rerun recording of a computed run (:func:`satexp.recording.run.record_output`)."""
+    from ..recording.run import record_output
 
-    props: dict[str, Any] = {"run_id": run_id, "experiment": req.experiment, "section": req.meta.get("section", ""),
-             "seed": str(req.seed), "engine": req.engine, "status": out.status,
-             "git_commit": envinfo.git_info().get("commit") or "", "sets": " ".join(req.sets)}
-    props["metrics"] = {c: jsonable(o.metrics) for c, o in out.cases.items()}
-    try:
-        record_run(path, run_id, req.experiment, {c: (o.params, o.result) for c, o in out.cases.items()},
-                   req.figures, props, summary_markdown(run_id, req, out))
-    except ValueError as e:  # satexp.recording.RecordingError
-        raise SatexpError(f"cannot record {path.name}: {e}") from None
+    record_output(path, run_id, req, out, envinfo.git_info().get("commit") or "")
 
 
 def _finish_env(run_dir: Path, finished: str, status: str) -> None:
