@@ -34,6 +34,7 @@ from __future__ import annotations
 import dataclasses
 import math
 import os
+import pickle
 from dataclasses import dataclass, field, make_dataclass
 from typing import Any
 
@@ -342,7 +343,7 @@ class _ParamsBase:
         return check_params(self)
 
     def validate(self, where: str = "Params") -> Params:
-        """Raise :class:`ParamError` (one line naming the key) unless valid; return self.
+        """Raise :class:`ParamError` (one line naming the key) unless valid; return self, marked validated.
 
         Parameters
         ----------
@@ -357,7 +358,33 @@ class _ParamsBase:
         if errs:
             paths, msg = errs[0]
             raise ParamError(where, paths[0], _strip_key(msg, paths[0]))
-        return self
+        return self.mark_validated()
+
+    def _fingerprint(self) -> bytes:
+        """Every value of every field (nested tables and lists too), as bytes."""
+        return pickle.dumps([getattr(self, f.name) for f in dataclasses.fields(self)], 5)  # type: ignore[arg-type]
+
+    def mark_validated(self) -> Params:
+        """Record that these exact values passed :func:`check_params` (the spec layer calls it after its
+        own check, which blames the file and key); any later change to any field drops the mark."""
+        self.__dict__["_validated"] = self._fingerprint()
+        return self  # type: ignore[return-value]
+
+    @property
+    def validated(self) -> bool:
+        """True while the values are exactly those that passed validation (no silent trust: a
+        :class:`Params` built or edited by hand is not validated until checked)."""
+        tok = self.__dict__.get("_validated")
+        return tok is not None and tok == self._fingerprint()
+
+    def ensure_valid(self, where: str = "Params") -> Params:
+        """Validate unless already validated with these values: what every engine entry calls.
+
+        Raises
+        ------
+        ParamError
+        """
+        return self if self.validated else self.validate(where)  # type: ignore[return-value]
 
     def to_dict(self) -> dict[str, Any]:
         """Plain-dict form (resolved spec), JSON/TOML friendly."""

@@ -42,7 +42,7 @@ def simulate(p: Params, w: Weights, engine: str = "c") -> SimResult:
     """
     if engine not in ENGINES:
         raise ValueError(f"unknown engine {engine!r}; expected one of {ENGINES}")
-    p.validate()  # one-line ParamError, before anything is allocated
+    p.ensure_valid()  # a validated Params is not checked again; one built by hand is (one-line ParamError)
     ref = reference_rows(p)
     if engine == "c":
         return CoreSim(p, w).run(ref)

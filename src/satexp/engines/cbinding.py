@@ -145,7 +145,7 @@ def to_c_params(p: Params) -> Any:
     """
     if lib is None:
         raise RuntimeError(f"the C core is not built; run `make` ({_IMPORT_ERROR})")
-    p.validate()
+    p.ensure_valid()  # once: a validated Params (a resolved spec case) is not checked again
     c = ffi.new("sx_params *")
     _fill_struct(c[0], p, ffi.typeof("sx_params"), "")
     return c
@@ -250,9 +250,7 @@ class CoreSim:
     def __init__(self, p: Params, w: Weights) -> None:
         self.p = p
         self._cp = to_c_params(p)
-        self._sz = ffi.new("sx_sizes *")
-        _check(lib.sx_sim_sizes(self._cp, self._sz), "sx_sim_sizes")
-        z = self._sz
+        z = sizes(p)  # = sx_sim_sizes (checked at import); the C core checks the params once, in sx_sim_init
         L, LF = p.nn.n_hidden, p.nnf.n_hidden
         self.V = _as_c_array(w.V, (z.nn_in, L), "V")
         self.v0 = _as_c_array(w.v0, (L,), "v0")
@@ -270,6 +268,7 @@ class CoreSim:
                             _ptr(self.V), _ptr(self.v0), _ptr(self.VF), _ptr(self.vF0)),
             "sx_sim_init",
         )
+        self._sz = self.sim.z  # the sx_sizes the core computed in sx_sim_init
         self.reset()
 
     @property

@@ -229,7 +229,7 @@ class ExperimentSpec:
         for paths, msg in check_params(p):
             where, key = _blame(paths, prov, self.where, bkey, bname)
             raise SpecError(where, key, f"{msg} (case {name!r})")
-        return p
+        return p.mark_validated()  # validated once, here: the engines do not check it again
 
     def _check_figures(self, resolved: dict[str, Params]) -> None:
         for i, fig in enumerate(self.figures):

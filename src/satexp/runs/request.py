@@ -116,7 +116,7 @@ class RunRequest:
                 raise SpecError(where, key, f"{type(e).__name__}: {e}") from None
             for paths, msg in check_params(p):
                 raise SpecError(where, f"{key}.{paths[0]}", msg)
-            cases[c] = p
+            cases[c] = p.mark_validated()
             descs[c] = str(v.get("description", ""))
         try:
             figures = [Figure(**f) for f in d.get("figures", [])]

@@ -192,7 +192,7 @@ def simulate_reference(p: Params, w: Weights, ref: np.ndarray) -> SimResult:
     Parameters
     ----------
     p : Params
-        Validated by the caller (:func:`satexp.engines.simulate`).
+        Checked here unless already validated (:meth:`~satexp.core.params.Params.ensure_valid`).
     w : Weights
         The same arrays the C engine gets.
     ref : ndarray, shape (n, 3*nj)
@@ -204,7 +204,7 @@ def simulate_reference(p: Params, w: Weights, ref: np.ndarray) -> SimResult:
         On a numerical overflow or a non-finite state, ``status="diverged"``
         with the samples computed so far, as the C engine.
     """
-    p.validate()
+    p.ensure_valid()
     inst = init(p, w)
     z = inst.z
     held = Held()
