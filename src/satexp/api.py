@@ -18,7 +18,6 @@ Examples
 
 from __future__ import annotations
 
-import json
 from collections.abc import Iterable, Mapping
 from dataclasses import dataclass, field
 from pathlib import Path
@@ -96,15 +95,6 @@ class RunResult:
         return iter(self.cases)
 
 
-def _overrides(overrides: Iterable[str] | Mapping[str, Any]) -> list[str]:
-    """``--set`` strings from ``["nn.S=10"]`` or ``{"nn.S": 10, "controller.Kv": [12.0]}``."""
-    if isinstance(overrides, Mapping):
-        return [f"{k}={json.dumps(v)}" for k, v in overrides.items()]
-    if isinstance(overrides, str):
-        return [overrides]
-    return [str(o) for o in overrides]
-
-
 def run(experiment: str, seed: int | str = 0, cases: list[str] | None = None,
         overrides: Iterable[str] | Mapping[str, Any] = (), engine: str = "c", record: bool = False,
         runs_dir: str | Path | None = None) -> RunResult:
@@ -142,8 +132,10 @@ def run(experiment: str, seed: int | str = 0, cases: list[str] | None = None,
     from . import runs
     from .experiments import load_experiment
 
-    req = runs.make_request(load_experiment(experiment), seed=seed, engine=engine, cases=cases,
-                            sets=_overrides(overrides))
+    from .runs.plan import make_plan
+
+    req = make_plan(load_experiment(experiment), seeds=[seed], cases=cases, overrides=overrides,
+                    engine=engine).request()
     if runs_dir is None and not record:
         out = runs.compute(req)
         res = RunResult(req.experiment, req.seed, req.engine, out.status, out.message)
@@ -183,6 +175,6 @@ def simulate(params: Params, weights: Weights | int | str = 0, engine: str = "c"
     """
     from .engines import simulate as _simulate
 
-    params.validate()
+    params.ensure_valid()  # a Params from a spec or run() is validated already
     w = weights if isinstance(weights, Weights) else weights_for(params, weights)
     return _simulate(params, w, engine=engine)

@@ -207,17 +207,18 @@ def _run(args: argparse.Namespace, recorder: Any) -> int:
     import contextlib
 
     from . import runs
-    from .experiments.spec import parse_override
+    from .runs.plan import make_plan
 
     spec = _load_experiment(args.experiment)
-    overrides = [parse_override(s) for s in args.set or []]
     if args.seeds is not None:
         seeds: list[int | str] = list(runs.parse_seed_range(args.seeds))
     elif args.seed is not None:
         seeds = [runs.parse_seed(args.seed)]
     else:
         seeds = [spec.meta.seed]
-    req0 = runs.make_request(spec, seeds[0], args.engine, args.case or None, args.set, overrides)
+    plan = make_plan(spec, seeds, args.case or None, args.set or [], args.engine)
+    requests = plan.requests()
+    req0 = next(requests)
     runs_dir = Path(args.runs_dir)
     urls = _live_urls(args)
     stream: contextlib.AbstractContextManager[Any] = contextlib.nullcontext()
@@ -230,8 +231,8 @@ def _run(args: argparse.Namespace, recorder: Any) -> int:
     worst = EXIT_OK
     try:
         with stream:
-            for seed in seeds:
-                req = dataclasses.replace(req0, seed=seed)
+            for req in (req0, *requests):
+                seed = req.seed
                 prefix = f"{req.experiment} seed {seed}: " if len(seeds) > 1 else f"{req.experiment}: "
                 s = runs.run(req, runs_dir, record=not args.no_record, argv=["satexp", *args.argv],
                              on_case=functools.partial(prog.on_case, prefix=prefix), recorder=recorder)

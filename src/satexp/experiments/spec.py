@@ -635,6 +635,47 @@ def parse_override(arg: str) -> Override:
         value = parse_value(v)
     except ValueError as e:
         raise SpecError(where, k, f"cannot parse value {v!r} as a TOML value ({e})") from None
+    return _checked_override(where, parts, value, case)
+
+
+def make_override(key: str, value: Any, case: str | None = None, origin: str = "") -> Override:
+    """An override from a key and a Python value (the API's ``overrides={"nn.S": 10}``), checked
+    against :class:`Params` like a ``--set``, with no round trip through text.
+
+    Parameters
+    ----------
+    key : str
+        Dotted Params key (``"nn.S"``); ``"case.<name>.<key>"`` for one case only.
+    value : Any
+        A TOML-like value (number, bool, string, list).
+    case : str, optional
+        Only this case.
+    origin : str
+        For messages; default ``overrides[<key>]``.
+
+    Returns
+    -------
+    Override
+
+    Raises
+    ------
+    SpecError
+    """
+    where = origin or f"overrides[{key!r}]"
+    parts = tuple(str(key).split("."))
+    if not key or any(not s for s in parts):
+        raise SpecError(where, "", f"bad key {key!r}: expected dotted Params field names, e.g. nn.S")
+    if parts[0] == "case" and case is None:
+        if len(parts) < 3:
+            raise SpecError(where, str(key), "expected case.<name>.<key>, e.g. case.nn.nn.S")
+        case, parts = parts[1], parts[2:]
+    if isinstance(value, tuple):
+        value = list(value)
+    return _checked_override(where, parts, value, case)
+
+
+def _checked_override(where: str, parts: tuple[str, ...], value: Any, case: str | None) -> Override:
+    """Walk the schema along ``parts`` and coerce ``value`` to the field's type."""
     key = ".".join(parts)
     # walk the schema to give the full path in messages
     cls: Any = Params

@@ -155,11 +155,12 @@ def plan(spec: ExperimentSpec, seeds: list[int], cases: list[str] | None, grid: 
     SatexpError
         A bad key or value (one line naming the ``--set``/``--grid`` argument).
     """
-    from .request import make_request
+    from .plan import make_plan
 
     axes = parse_grid(grid)
-    base_over = [parse_override(s) for s in sets]
-    req0 = make_request(spec, seeds[0], engine, cases, sets, base_over)
+    base = make_plan(spec, seeds, cases, sets, engine)  # the plan of the CLI and the API, plus the grid
+    base_over = list(base.overrides)
+    req0 = base.request()
     case_names = list(req0.cases)
     points: list[GridPoint] = []
     params: dict[tuple[int, str], Params] = {}
