@@ -640,10 +640,18 @@ def defaults(plant: str) -> Params:
     mod = blocks.PLANTS.get(plant)
     if mod is None or getattr(mod, "BASE", None) is None:
         raise ValueError(f"unknown plant {plant!r}; expected one of {tuple(BASE_PLANTS)}")
-    over = dict(mod.BASE)
-    if plant == "pendulum" and not over:
-        return Params()
-    return Params().replace(plant=plant, **over)
+    p = Params()
+    p.plant = plant
+    for k, v in mod.BASE.items():  # the module's overrides, applied in place (a nested table as a dict)
+        if isinstance(v, dict):
+            table = getattr(p, k)
+            for fk, fv in v.items():
+                if not hasattr(table, fk):
+                    raise TypeError(f"{plant} BASE: {k}.{fk} is not a field")
+                setattr(table, fk, list(fv) if isinstance(fv, list) else fv)
+        else:
+            setattr(p, k, list(v) if isinstance(v, list) else v)
+    return p
 
 
 def appendix_flexible() -> Params:

@@ -18,6 +18,7 @@ signal of this catalogue.
 
 from __future__ import annotations
 
+import functools
 from dataclasses import dataclass
 from typing import TYPE_CHECKING
 
@@ -61,8 +62,8 @@ class SignalInfo:
         return len(self.labels)
 
 
-def _state_labels(p: Params, prefix: str) -> tuple[str, ...]:
-    if p.nj == 1:
+def _state_labels(nj: int, prefix: str) -> tuple[str, ...]:
+    if nj == 1:
         return (f"{prefix}1", f"{prefix}2")
     return (f"{prefix}1", f"{prefix}2", f"{prefix}1_dot", f"{prefix}2_dot")
 
@@ -78,13 +79,20 @@ def catalogue(p: Params) -> list[SignalInfo]:
     -------
     list of SignalInfo
     """
-    nj = p.nj
+    return list(_catalogue(p.plant, p.controller.law, int(p.nn.n_hidden), int(p.nnf.n_hidden)))
+
+
+@functools.lru_cache(maxsize=256)
+def _catalogue(plant: str, law_name: str, n_hidden: int, nf_hidden: int) -> tuple[SignalInfo, ...]:
+    """The catalogue of a configuration: it depends on the plant, the law and the two NN sizes only."""
+    pt = blocks.PLANTS[plant].TABLE
+    nj, nfast = pt.NJ, pt.NFAST
     j = tuple(str(i + 1) for i in range(nj))
     xu, tu = "rad, rad/s", "N·m"  # every plant of the text is rotational
     out = [
-        SignalInfo("xd", "reference", "xd", _state_labels(p, "xd"), xu, "desired state x_d (3.2) / [q_d, q_d']"),
-        SignalInfo("x", "plant", "x", _state_labels(p, "x"), xu, "plant state x (3.1) / [q, q'] (4.29)"),
-        SignalInfo("e", "tracking", "e", _state_labels(p, "e"), xu,
+        SignalInfo("xd", "reference", "xd", _state_labels(nj, "xd"), xu, "desired state x_d (3.2) / [q_d, q_d']"),
+        SignalInfo("x", "plant", "x", _state_labels(nj, "x"), xu, "plant state x (3.1) / [q, q'] (4.29)"),
+        SignalInfo("e", "tracking", "e", _state_labels(nj, "e"), xu,
                    "tracking error: e = x - x_d (3.3) for Brunovsky, e = q_d - q (4.2)/(6.12)"),
         SignalInfo("r", "tracking", "r", tuple(f"r{i}" for i in j), "rad/s", "filtered error (3.4)/(4.3)/(6.13)"),
         SignalInfo("w", "controller", "w", tuple(f"w{i}" for i in j), tu, "tracking law (3.9)/(4.7)/(6.16)"),
@@ -96,14 +104,14 @@ def catalogue(p: Params) -> list[SignalInfo]:
                    "torque the reference needs: the plant's inverse dynamics along x_d, with the known disturbance"),
         SignalInfo("nn_out", "nn", "output", tuple(f"nn{i}" for i in j), tu, "NN output W^T sigma (3.13)/(4.11)/(6.20)"),
         SignalInfo("nn_wnorm", "nn", "weight_norm", ("||W||_F",), "1", "Frobenius norm of W (2.2)"),
-        SignalInfo("nn_W", "nn", "weights", tuple(f"W[{i},{k}]" for i in range(p.nn.n_hidden + 1) for k in range(nj)),
+        SignalInfo("nn_W", "nn", "weights", tuple(f"W[{i},{k}]" for i in range(n_hidden + 1) for k in range(nj)),
                    "1", "second-layer weights W, row-major [(L+1) x nj]"),
     ]
-    law = blocks.LAWS.get(p.controller.law)
+    law = blocks.LAWS.get(law_name)
     for sig in (law.SIGNALS if law is not None else ()):
         out.append(SignalInfo(sig.name, sig.block, sig.name, sig.component_labels(nj), sig.unit, sig.doc))
-    if p.nfast:
-        nwf = p.nnf.n_hidden + 1
+    if nfast:
+        nwf = nf_hidden + 1
         z = ("zeta1_1", "zeta1_2", "zeta2_1", "zeta2_2")
         out += [
             SignalInfo("zeta", "fast", "zeta", z, "1", "fast state zeta = [zeta1, zeta2] (6.7)"),
@@ -130,6 +138,6 @@ def catalogue(p: Params) -> list[SignalInfo]:
                        "tip position: the reflected tip q_r - w(L)/L of Sec. 6.2; w(L) = 0 for the pinned-pinned "
                        "modes of Sec. 6.6, so the tip is the joint angle q_r (Figs. 6.3, 6.6, 6.11, 6.14)"),
         ]
-    for sig in blocks.PLANTS[p.plant].SIGNALS:  # the plant's own states beyond [q, q'] (SX_SRC_PLANT)
+    for sig in blocks.PLANTS[plant].SIGNALS:  # the plant's own states beyond [q, q'] (SX_SRC_PLANT)
         out.append(SignalInfo(sig.name, sig.block, sig.name, sig.component_labels(nj), sig.unit, sig.doc))
-    return out
+    return tuple(out)

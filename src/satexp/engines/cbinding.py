@@ -93,6 +93,27 @@ def _enum_value(ctype: Any, value: Any, key: str) -> int:
     return int(hits[0])
 
 
+_LAYOUTS: dict[str, list[tuple[str, str, Any]]] = {}
+"""C struct name -> its fields as (name, rule, C type), read from cffi once per struct."""
+
+
+def _layout(ctype: Any) -> list[tuple[str, str, Any]]:
+    lay = _LAYOUTS.get(ctype.cname)
+    if lay is None:
+        lay = []
+        for name, f in ctype.fields:
+            t = f.type
+            if t.kind in ("struct", "array", "enum"):
+                rule = t.kind
+            elif t.kind == "primitive" and t.cname in ("int", "double"):
+                rule = t.cname
+            else:  # pragma: no cover - a new C field type needs a rule here
+                raise TypeError(f"sx_params field {name}: no rule for C type {t.cname}")
+            lay.append((name, rule, t))
+        _LAYOUTS[ctype.cname] = lay
+    return lay
+
+
 def _fill_struct(dst: Any, src: Any, ctype: Any, key: str) -> None:
     """Fill the cffi struct ``dst`` of type ``ctype`` from the dataclass ``src``, field by field.
 
@@ -102,29 +123,26 @@ def _fill_struct(dst: Any, src: Any, ctype: Any, key: str) -> None:
     shorter only where the validated configuration uses fewer entries (the
     per-joint gains of a one-joint plant): the unused tail stays zero.
     """
-    for name, f in ctype.fields:
-        full = f"{key}.{name}" if key else name
+    for name, rule, t in _layout(ctype):
         if not hasattr(src, name):
+            full = f"{key}.{name}" if key else name
             raise TypeError(f"sx_params field {full} has no Python counterpart in {type(src).__name__}")
         val = getattr(src, name)
-        t = f.type
-        if t.kind == "struct":
-            _fill_struct(getattr(dst, name), val, t, full)
-        elif t.kind == "array":
-            vals = list(val)
-            if len(vals) > t.length:
-                raise ValueError(f"{full}: {len(vals)} entries do not fit the C core's {t.length}")
-            arr = getattr(dst, name)
-            for i, v in enumerate(vals):
-                arr[i] = float(v)
-        elif t.kind == "enum":
-            setattr(dst, name, _enum_value(t, val, full))
-        elif t.kind == "primitive" and t.cname == "int":
-            setattr(dst, name, int(val))
-        elif t.kind == "primitive" and t.cname == "double":
+        if rule == "double":
             setattr(dst, name, float(val))
-        else:  # pragma: no cover - a new C field type needs a rule here
-            raise TypeError(f"sx_params field {full}: no rule for C type {t.cname}")
+        elif rule == "int":
+            setattr(dst, name, int(val))
+        elif rule == "struct":
+            _fill_struct(getattr(dst, name), val, t, f"{key}.{name}" if key else name)
+        elif rule == "array":
+            vals = [float(v) for v in val]
+            if len(vals) > t.length:
+                raise ValueError(f"{key + '.' if key else ''}{name}: {len(vals)} entries do not fit the C core's "
+                                 f"{t.length}")
+            if vals:
+                getattr(dst, name)[0:len(vals)] = vals
+        else:  # enum
+            setattr(dst, name, _enum_value(t, val, f"{key}.{name}" if key else name))
 
 
 def to_c_params(p: Params) -> Any:
@@ -194,25 +212,30 @@ def check_blocks() -> None:
         want = {m.C_ENUM: int(m.C_VALUE) for m in reg.values()}
         if have != want:
             raise CoreMismatch(f"{cname}: the C core has {sorted(have.items())}, satexp.blocks {sorted(want.items())}")
+    import copy
+
     fields = [f for f, _ in ffi.typeof("sx_sizes").fields]
-    configs: list[Params] = []
+    configs: list[tuple[Params, Any]] = []
+    examples = {name: _example(name) for name in blocks.PLANTS}
     for name, mod in blocks.PLANTS.items():
-        p = _example(name)
-        configs.append(p)
+        p = examples[name]
         cp = to_c_params(p)
+        configs.append((p, cp))
         labels = [ffi.string(lib.sx_state_label(cp, i)).decode() for i in range(p.nx)]
         if labels != list(mod.labels):
             raise CoreMismatch(f"plant {name!r}: state labels {list(mod.labels)} vs C {labels}")
     for lname, law in blocks.LAWS.items():
-        for name in blocks.PLANTS:
-            q = _example(name)
-            if law.available(q.plant_type) and q.controller.law != lname:
+        if any(p.controller.law == lname for p, _ in configs):
+            continue
+        for p0 in examples.values():
+            if law.available(p0.plant_type):
+                q = copy.copy(p0)
+                q.controller = copy.copy(p0.controller)
                 q.controller.law = lname
                 if not q.errors():
-                    configs.append(q)
+                    configs.append((q, to_c_params(q)))
                     break
-    for p in configs:
-        cp = to_c_params(p)
+    for p, cp in configs:
         z = ffi.new("sx_sizes *")
         _check(lib.sx_sim_sizes(cp, z), "sx_sim_sizes")
         py = sizes(p)
