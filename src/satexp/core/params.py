@@ -3,7 +3,11 @@
 One :class:`Params` describes one case of one experiment completely.  It nests
 one table per block of the diagram (Figs. 3.1, 4.1, 6.2), with the same names
 as the C structs of ``csrc/satexp.h`` (the binding fills ``sx_params`` by
-walking its fields, :func:`satexp.engines.cbinding.to_c_params`)::
+walking its fields, :func:`satexp.engines.cbinding.to_c_params`).  The tables
+of the block kinds come from :mod:`satexp.blocks` (one module per plant,
+actuator and law): ``Params`` has one field per plant module, and the
+``actuator`` / ``controller`` tables gain the ``FIELDS`` of each actuator /
+law module, so a new kind needs no edit here::
 
     Params
       plant: str             which plant table is live ("pendulum", "twolink", "flexible")
@@ -19,9 +23,11 @@ walking its fields, :func:`satexp.engines.cbinding.to_c_params`)::
       fast: FastLoop         (6.30)-(6.35), plants with a fast subsystem
       nnf: NN                NN_F (Ch. 6)
 
-Every block has its own ``validate``; :meth:`Params.validate` runs them all,
-and every engine entry calls it, so a :class:`Params` built in code gets the
-same one-line errors as a spec.  The sizes of a configuration (:func:`sizes`)
+Every block has its own ``validate``; :meth:`Params.validate` runs them all
+and marks the values validated.  A case is validated once, where it is made
+(the spec, a stored request); every engine entry calls
+:meth:`Params.ensure_valid`, which trusts only an unchanged validated
+:class:`Params`, so one built or edited in code still gets the one-line errors.  The sizes of a configuration (:func:`sizes`)
 mirror ``sx_sim_sizes`` and give the state layout both engines use.
 
 Defaults are the numbers of the dissertation; every field names the equation
