@@ -296,3 +296,38 @@ def test_api_simulate_takes_a_seed_or_weights() -> None:
     a = satexp.simulate(p, 5)
     b = satexp.simulate(p, weights_for(p, 5), engine="python")
     np.testing.assert_array_equal(a.signals["u"], b.signals["u"])
+
+
+def test_every_kinds_validate_agrees_with_its_c_check() -> None:
+    """For every field a kind owns (satexp.blocks.field_owners), set to 0, -1, NaN or inf in turn:
+    Python's validate() refuses it exactly when the C core's check does (so a Params built in code
+    gets the one-line ParamError, never a CoreError from sx_sim_init)."""
+    import copy
+
+    from satexp import blocks
+    from satexp.engines.cbinding import _example, _fill_struct
+
+    require_core()
+    disagree = []
+    for path, (blk, kind) in blocks.field_owners().items():
+        if blk == "plant":
+            p0 = _example(kind)
+        else:
+            p0 = params.defaults("pendulum")
+            if blk == "actuator":
+                p0.actuator.kind = kind
+            else:
+                p0.controller.law = kind
+        table, name = path.split(".")
+        for v in (0.0, -1.0, math.nan, math.inf):
+            p = copy.deepcopy(p0)
+            cur = getattr(getattr(p, table), name)
+            if isinstance(cur, str):
+                continue
+            setattr(getattr(p, table), name, [v] * len(cur) if isinstance(cur, list) else v)
+            c = ffi.new("sx_params *")
+            _fill_struct(c[0], p, ffi.typeof("sx_params"), "")
+            py_ok, c_ok = not p.errors(), lib.sx_params_check(c) == 0
+            if py_ok != c_ok:
+                disagree.append(f"{path} = {v}: Python {'accepts' if py_ok else 'refuses'}, C {'accepts' if c_ok else 'refuses'}")
+    assert not disagree, "\n".join(disagree)

@@ -60,6 +60,9 @@ class Field:
     name: str
     default: Any
     doc: str = ""
+    infinite_ok: bool = False
+    """True where the C check accepts +-inf (a failure time "never": ``t_fail``); else every number
+    of the field must be finite, as the C checks require (:func:`finite_errors`)."""
 
 
 def per_joint(prefix: str) -> Callable[[int], tuple[str, ...]]:
@@ -96,3 +99,22 @@ class Signal:
     def component_labels(self, nj: int) -> tuple[str, ...]:
         """The labels for a plant with ``nj`` joints."""
         return self.labels(nj) if callable(self.labels) else tuple(self.labels)
+
+
+def finite_errors(table: Any, key: str, names: Any = None, infinite_ok: Any = ()) -> Errors:
+    """Every float (and every float of a list) of ``table``'s fields ``names`` (default: all) must be
+    finite -- the rule of every C ``check`` (``isfinite``), derived here once instead of typed per
+    field; ``infinite_ok`` fields may be +-inf, never NaN."""
+    import dataclasses
+    import math
+
+    errs: Errors = []
+    for name in names if names is not None else [f.name for f in dataclasses.fields(table)]:
+        v = getattr(table, name)
+        vals = v if isinstance(v, (list, tuple)) else [v]
+        for x in vals:
+            if isinstance(x, float) and not (math.isfinite(x) or (name in infinite_ok and not math.isnan(x))):
+                what = "a number" if name in infinite_ok else "a finite number"
+                errs.append(([f"{key}.{name}"], f"{key}.{name} must be {what}, got {v!r}"))
+                break
+    return errs

@@ -13,7 +13,7 @@ NAME = "lock_in_place"
 C_ENUM = "SX_ACT_LOCK_IN_PLACE"
 C_VALUE = 5
 NSTATE = 1
-FIELDS: tuple[Field, ...] = (Field("t_fail", 1e9, "lock-in-place failure time t_f [s]"),)
+FIELDS: tuple[Field, ...] = (Field("t_fail", 1e9, "lock-in-place failure time t_f [s]; inf: never", infinite_ok=True),)
 
 
 def validate(a: Any, key: str) -> Errors:

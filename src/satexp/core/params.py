@@ -45,7 +45,7 @@ from dataclasses import dataclass, field, make_dataclass
 from typing import Any
 
 from .. import blocks
-from ..blocks._base import Errors, PlantParams
+from ..blocks._base import Errors, PlantParams, finite_errors
 from ..blocks._base import length as _length
 from ..errors import SatexpError
 from .signals import catalogue
@@ -459,14 +459,22 @@ def check_params(p: Params) -> Errors:
     errs += law
     errs += _length(p.x0, p.ny, "x0", f"initial [q, q'] of plant {p.plant!r}", also="plant")
     plant: PlantParams = getattr(p, p.plant)
-    errs += plant.validate(p.plant)
+    errs += plant.validate(p.plant) or finite_errors(plant, p.plant)
     for other in getattr(p.plant_type, "USES", ()):  # tables the plant's controller model reads
-        errs += getattr(p, other).validate(other)
+        errs += getattr(p, other).validate(other) or finite_errors(getattr(p, other), other)
     errs += p.actuator.validate("actuator")
     errs += p.reference.validate("reference", p.nj)
     errs += p.nn.validate("nn")
     errs += p.fast.validate("fast")
     errs += p.nnf.validate("nnf")
+    act = blocks.ACTUATORS.get(p.actuator.kind)
+    if act is not None:  # the limits, the slope and the live kind's own fields: finite, as in C
+        errs += finite_errors(p.actuator, "actuator", ["tau_max", "tau_min", "slope"] + [f.name for f in act.FIELDS],
+                              [f.name for f in act.FIELDS if f.infinite_ok])
+    law = blocks.LAWS.get(p.controller.law)
+    if law is not None:
+        errs += finite_errors(p.controller, "controller", [f.name for f in law.FIELDS],
+                              [f.name for f in law.FIELDS if f.infinite_ok])
     if not p.nfast:
         if p.fast.on:
             errs.append((["fast.on", "plant"], f"fast.on applies to plants with a fast subsystem ('flexible'), "
