@@ -31,7 +31,7 @@ def test_mapping_overrides_are_objects_not_text(monkeypatch: pytest.MonkeyPatch)
 
 
 def test_a_bad_override_object_names_its_key() -> None:
-    with pytest.raises(SpecError, match=r"overrides\['nn.S'\]: nn.S: expected a finite number"):
+    with pytest.raises(SpecError, match=r"^--set nn.S=\"ten\": nn.S: expected a finite number"):
         make_plan(load_experiment("pendulum"), overrides={"nn.S": "ten"})
     with pytest.raises(SpecError, match=r"nope"):
         make_plan(load_experiment("pendulum"), overrides={"nn.nope": 1})

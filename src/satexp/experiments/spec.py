@@ -651,7 +651,8 @@ def make_override(key: str, value: Any, case: str | None = None, origin: str = "
     case : str, optional
         Only this case.
     origin : str
-        For messages; default ``overrides[<key>]``.
+        For messages; default ``--set <key>=<value as JSON>`` (what the same override reads as on the
+        command line: the text is only shown, never parsed back).
 
     Returns
     -------
@@ -661,7 +662,7 @@ def make_override(key: str, value: Any, case: str | None = None, origin: str = "
     ------
     SpecError
     """
-    where = origin or f"overrides[{key!r}]"
+    where = origin or f"--set {key}={_json_text(value)}"
     parts = tuple(str(key).split("."))
     if not key or any(not s for s in parts):
         raise SpecError(where, "", f"bad key {key!r}: expected dotted Params field names, e.g. nn.S")
@@ -672,6 +673,15 @@ def make_override(key: str, value: Any, case: str | None = None, origin: str = "
     if isinstance(value, tuple):
         value = list(value)
     return _checked_override(where, parts, value, case)
+
+
+def _json_text(value: Any) -> str:
+    import json
+
+    try:
+        return json.dumps(value)
+    except (TypeError, ValueError):
+        return repr(value)
 
 
 def _checked_override(where: str, parts: tuple[str, ...], value: Any, case: str | None) -> Override:
