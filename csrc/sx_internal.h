@@ -4,7 +4,10 @@
  *
  * Adding a block kind (docs/extending.md): a value in its public enum and
  * its params struct (satexp.h), one file sx_<kind>_<name>.c that defines its
- * ops table, and one case in the lookup of sx_blocks.c. */
+ * ops table, and one case in the lookup of sx_blocks.c; on the Python side
+ * one module src/satexp/blocks/<kind>_<name>.py.  Nothing else: the signals
+ * a block adds are in its ops table (signals, nsignals), and the C driver
+ * takes its example parameters from its ops table (example). */
 #ifndef SX_INTERNAL_H
 #define SX_INTERNAL_H
 #include <stddef.h>
