@@ -13,6 +13,7 @@ after ``make binding`` in both trees.  Ratios are what to read.
 from __future__ import annotations
 
 import os
+import resource
 import shutil
 import statistics
 import subprocess
@@ -47,10 +48,18 @@ def cli_time(tree: Path, runs: Path, pyc: Path) -> float:
            "PYTHONPYCACHEPREFIX": str(pyc / tree.name)}
     env.pop("SATEXP_EXPERIMENTS", None)
     env.pop("PYTHONDONTWRITEBYTECODE", None)
+    r0 = resource.getrusage(resource.RUSAGE_CHILDREN)
     t0 = time.perf_counter()
     subprocess.run([sys.executable, "-m", "satexp.cli", "run", "flexible_sine", "--no-record"], cwd=runs, env=env,
                    check=True, capture_output=True)
-    return time.perf_counter() - t0
+    wall = time.perf_counter() - t0
+    r1 = resource.getrusage(resource.RUSAGE_CHILDREN)
+    CPU.setdefault(tree, []).append(r1.ru_utime - r0.ru_utime + r1.ru_stime - r0.ru_stime)
+    return wall
+
+
+CPU: dict[Path, list[float]] = {}
+"""CPU seconds (user + system) of each timed process, per tree: less sensitive to a loaded machine."""
 
 
 def main() -> None:
@@ -74,6 +83,8 @@ def main() -> None:
     mo, mn = statistics.median(t_old), statistics.median(t_new)
     print(f"satexp run flexible_sine --no-record (whole process, median of {n}): old {mo:.3f} s, new {mn:.3f} s, "
           f"new/old {mn / mo:.3f} (goal <= 1.00 within noise; old min {min(t_old):.3f}, new min {min(t_new):.3f})")
+    co, cn = statistics.median(CPU[old][1:]), statistics.median(CPU[NEW][1:])
+    print(f"  CPU time (user + sys) of the same processes, median: old {co:.3f} s, new {cn:.3f} s, new/old {cn / co:.3f}")
 
 
 if __name__ == "__main__":
