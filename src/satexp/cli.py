@@ -255,9 +255,10 @@ def _run(args: argparse.Namespace, recorder: Any) -> int:
 
 
 def _registry(args: argparse.Namespace) -> Any:
-    from .runs.registry import FILENAME, Registry
+    from .runs.registry import FILENAME, Registry, check_runs_dir
 
     runs_dir = Path(args.runs_dir)
+    check_runs_dir(runs_dir)  # a symbolic link loop: one line
     if runs_dir.exists() and not runs_dir.is_dir():
         raise SatexpError(f"--runs-dir {runs_dir}: not a directory")
     reg = Registry(runs_dir)
@@ -322,6 +323,8 @@ def cmd_runs(args: argparse.Namespace) -> int:
                   f"[{style}]{_e(status)}[/{style}]" if style else _e(status),
                   (r["started"] or "")[:19].replace("T", " "), _fmt(r["wall_s"]), *[_e(c) for c in cells])
     _console().print(t)
+    for line in reg.bad_rows:  # a bad row is named; the rest are listed above
+        print(f"satexp: warning: {line}", file=sys.stderr)
     return EXIT_OK
 
 
@@ -438,7 +441,13 @@ def cmd_show(args: argparse.Namespace) -> int:
             for title in figs:
                 con.print(f"  view: {_e(title)}")
     else:
-        con.print("no recording (run with --no-record); `satexp view` writes one from signals.npz")
+        from .runs.repair import recording_state
+
+        state, why = recording_state(d)
+        if state == "missing":
+            con.print(_e(f"recording missing: {why}; `satexp view` rewrites it from signals.npz"))
+        else:
+            con.print("no recording (run with --no-record); `satexp view` writes one from signals.npz")
     return EXIT_OK
 
 
@@ -640,8 +649,10 @@ def cmd_export(args: argparse.Namespace) -> int:
 def cmd_registry(args: argparse.Namespace) -> int:
     """``satexp registry check|rebuild``: the registry against the run folders."""
     from .runs import repair
+    from .runs.registry import check_runs_dir
 
     runs_dir = Path(args.runs_dir)
+    check_runs_dir(runs_dir)
     if runs_dir.exists() and not runs_dir.is_dir():
         raise SatexpError(f"--runs-dir {runs_dir}: not a directory")
     if args.action == "check":
@@ -654,11 +665,21 @@ def cmd_registry(args: argparse.Namespace) -> int:
         for line in rep.problems:
             print(f"  {line}")
         print(f"registry {runs_dir}: {rep.n_rows} rows, {rep.n_folders} run folders, "
-              + ("consistent" if rep.ok else f"{len(rep.problems)} problems"))
+              + ("consistent" if rep.ok else f"{len(rep.problems)} problems")
+              + (f", {rep.in_flight} runs in flight (a run or sweep is writing)" if rep.in_flight else ""))
         return EXIT_OK if rep.ok else EXIT_FAILED
-    n, nsw, old = repair.rebuild(runs_dir)
-    print(f"rebuilt {runs_dir / 'registry.sqlite'}: {n} runs, {nsw} sweeps"
-          + (f" (previous file kept as {old})" if old else ""))
+    reg_path = runs_dir / "registry.sqlite"
+    try:
+        res = repair.rebuild(runs_dir, wait_s=args.wait)
+    except KeyboardInterrupt:
+        print(f"satexp: registry rebuild interrupted: {reg_path} is untouched"
+              f"{'' if reg_path.exists() else ' (there was none)'}; the partial new file was removed; "
+              "run the rebuild again", file=sys.stderr)
+        return EXIT_INTERRUPTED
+    for line in res.notes:
+        print(f"  {line}")
+    print(f"rebuilt {reg_path}: {res.n_runs} runs, {res.n_sweeps} sweeps"
+          + (f" (previous file kept as {res.backup})" if res.backup else ""))
     return EXIT_OK
 
 
@@ -939,9 +960,12 @@ def build_parser() -> argparse.ArgumentParser:
     p = sub.add_parser("registry", help="check the registry against the run folders, or rebuild it",
                        formatter_class=fmt,
                        epilog="examples:\n  satexp registry check\n  satexp registry rebuild --runs-dir runs\n\n"
-                              "rebuild recreates registry.sqlite from the run and sweep folders; the old file "
-                              "is kept as registry.sqlite.old-<stamp>.")
+                              "rebuild recreates registry.sqlite from the run and sweep folders and the old "
+                              "registry's readable rows, beside it, and swaps it in atomically once checked; the "
+                              "old file is kept as registry.sqlite.old-<stamp>-<pid> (docs/runs.md).")
     p.add_argument("action", choices=("check", "rebuild"))
+    p.add_argument("--wait", type=float, default=10.0, metavar="SECONDS",
+                   help="rebuild: how long to wait for runs and sweeps writing the directory (default 10)")
     _runs_dir_arg(p)
     p.set_defaults(func=cmd_registry)
 

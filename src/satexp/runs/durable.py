@@ -166,10 +166,42 @@ def read_json_file(path: Path, missing_ok: bool = True) -> dict[str, Any]:
     return doc
 
 
-def pid_alive(pid: int) -> bool:
-    """Whether a process with this id exists on this host."""
+def proc_start(pid: int) -> int | None:
+    """Start time of a process (``/proc/PID/stat`` field 22, clock ticks since boot), ``None`` if unknown.
+
+    With the PID it identifies a process: a PID reused by another process
+    has another start time.  ``None`` where there is no ``/proc`` (macOS),
+    or the process is gone or a zombie.
+    """
+    try:
+        with open(f"/proc/{int(pid)}/stat", "rb") as f:
+            text = f.read().decode("ascii", "replace")
+    except (OSError, ValueError):
+        return None
+    fields = text[text.rfind(")") + 2:].split()  # the name (field 2) may hold spaces and parentheses
+    if len(fields) < 20 or fields[0] == "Z":
+        return None
+    try:
+        return int(fields[19])
+    except ValueError:  # pragma: no cover
+        return None
+
+
+def pid_alive(pid: int, start: int | None = None) -> bool:
+    """Whether the process with this id (and, when given, this start time) exists on this host.
+
+    Parameters
+    ----------
+    pid : int
+    start : int, optional
+        Its start time as recorded by :func:`proc_start`: a live process
+        with another start time is another process (the PID was reused).
+        Ignored where ``/proc`` is absent.
+    """
     if pid <= 0:
         return False
+    if start is not None and os.path.isdir("/proc/self"):
+        return proc_start(pid) == start
     try:
         os.kill(pid, 0)
     except ProcessLookupError:
@@ -252,3 +284,196 @@ def interruptible() -> Iterator[None]:
     finally:
         signal.signal(signal.SIGINT, old_int)
         signal.signal(signal.SIGTERM, old_term)
+
+
+# ------------------------------------------------------------------ locks of a runs directory
+LOCK_FILE = ".registry.lock"
+REBUILD_LOCK_FILE = ".registry.rebuild.lock"
+WRITER_WAIT_S = 120.0  # how long a writer waits for a rebuild to finish
+_WRITERS: dict[str, list[int]] = {}  # runs dir -> [fd, depth] of this process's shared lock
+_WRITERS_LOCK = threading.Lock()
+
+
+def lock_holders(path: Path) -> list[int]:
+    """PIDs holding a ``flock`` on ``path`` (from ``/proc/locks``; empty where unknown)."""
+    try:
+        st = os.stat(path)
+        with open("/proc/locks") as f:
+            lines = f.read().splitlines()
+    except OSError:
+        return []
+    pids = []
+    for line in lines:
+        parts = line.split()
+        if "->" in parts or len(parts) < 6:
+            continue
+        try:
+            pid = int(parts[4])
+            dev_ino = parts[5].split(":")
+            ino = int(dev_ino[2])
+        except (ValueError, IndexError):
+            continue
+        if ino == st.st_ino and pid not in pids:
+            pids.append(pid)
+    return pids
+
+
+def _open_lock(path: Path) -> int | None:
+    try:
+        return os.open(path, os.O_RDWR | os.O_CREAT | os.O_CLOEXEC, 0o644)
+    except OSError:
+        return None
+
+
+@contextmanager
+def writer_lock(runs_dir: Path, wait_s: float | None = None) -> Iterator[None]:
+    """Hold the runs directory's shared writer lock (``.registry.lock``) while the block runs.
+
+    Every run, sweep and registry write transaction holds it; ``satexp
+    registry rebuild`` takes it exclusively, so it waits for (or refuses)
+    writers, and writers wait for it.  Re-entrant within a process.  Where
+    the lock file cannot be created (a read-only runs directory) the block
+    runs unlocked: its writes fail with their own one-line error.
+
+    Raises
+    ------
+    StorageError
+        A rebuild held the lock for longer than ``wait_s`` (default
+        :data:`WRITER_WAIT_S`).
+    """
+    import fcntl
+    import time
+
+    key = os.path.abspath(runs_dir)
+    with _WRITERS_LOCK:
+        held = _WRITERS.get(key)
+        if held is not None:
+            held[1] += 1
+    if held is not None:
+        try:
+            yield
+        finally:
+            with _WRITERS_LOCK:
+                held[1] -= 1
+                if held[1] == 0:
+                    _WRITERS.pop(key, None)
+                    _release(held[0])
+        return
+    path = Path(runs_dir) / LOCK_FILE
+    fd = _open_lock(path) if Path(runs_dir).is_dir() else None
+    if fd is None:
+        yield
+        return
+    deadline = time.monotonic() + (WRITER_WAIT_S if wait_s is None else wait_s)
+    while True:
+        try:
+            fcntl.flock(fd, fcntl.LOCK_SH | fcntl.LOCK_NB)
+            break
+        except BlockingIOError:
+            if time.monotonic() > deadline:
+                os.close(fd)
+                raise StorageError(f"{runs_dir}: a `satexp registry rebuild` is running "
+                                   f"({_who(Path(runs_dir) / REBUILD_LOCK_FILE)}); try again when it is done") from None
+            time.sleep(0.05)
+        except OSError:  # a file system without flock: unlocked
+            os.close(fd)
+            yield
+            return
+    held = [fd, 1]
+    with _WRITERS_LOCK:
+        _WRITERS[key] = held
+    try:
+        yield
+    finally:
+        with _WRITERS_LOCK:
+            held[1] -= 1
+            if held[1] == 0:
+                _WRITERS.pop(key, None)
+                _release(fd)
+
+
+def _release(fd: int) -> None:
+    import fcntl
+
+    try:
+        fcntl.flock(fd, fcntl.LOCK_UN)  # also for forked children sharing the open file
+    except OSError:  # pragma: no cover
+        pass
+    os.close(fd)
+
+
+def _who(path: Path) -> str:
+    try:
+        text = path.read_text().strip()
+    except OSError:
+        text = ""
+    pids = lock_holders(path)
+    if pids:
+        return "PID " + ", ".join(str(p) for p in pids)
+    return f"PID {text}" if text.isdigit() else "another process"
+
+
+@contextmanager
+def exclusive_lock(runs_dir: Path, wait_s: float) -> Iterator[None]:
+    """One rebuild at a time, and no writer while it runs (see :func:`writer_lock`).
+
+    Takes ``.registry.rebuild.lock`` (refused at once if another rebuild
+    holds it), then ``.registry.lock`` exclusively, waiting up to ``wait_s``
+    seconds for the runs and sweeps writing to finish.
+
+    Raises
+    ------
+    StorageError
+        Another rebuild is running, or writers are still active after ``wait_s``
+        (one line with their PIDs); nothing was changed.
+    """
+    import fcntl
+    import time
+
+    runs_dir = Path(runs_dir)
+    rpath = runs_dir / REBUILD_LOCK_FILE
+    rfd = _open_lock(rpath)
+    if rfd is None:
+        try:
+            rpath.touch()
+        except OSError as e:
+            raise os_error(rpath, e, "creating the lock") from None
+        raise StorageError(f"{rpath}: cannot open the lock")  # pragma: no cover
+    try:
+        try:
+            fcntl.flock(rfd, fcntl.LOCK_EX | fcntl.LOCK_NB)
+        except BlockingIOError:
+            raise StorageError(f"{runs_dir}: another `satexp registry rebuild` is running ({_who(rpath)}); "
+                               "nothing was changed") from None
+        os.ftruncate(rfd, 0)
+        os.pwrite(rfd, str(os.getpid()).encode(), 0)
+        wpath = runs_dir / LOCK_FILE
+        wfd = _open_lock(wpath)
+        if wfd is None:
+            raise StorageError(f"{wpath}: cannot create the lock file (read-only runs directory?)")
+        try:
+            deadline = time.monotonic() + wait_s
+            while True:
+                try:
+                    fcntl.flock(wfd, fcntl.LOCK_EX | fcntl.LOCK_NB)
+                    break
+                except BlockingIOError:
+                    if time.monotonic() > deadline:
+                        pids = [p for p in lock_holders(wpath) if p != os.getpid()]
+                        who = f"PID {', '.join(map(str, pids))}" if pids else "another process"
+                        raise StorageError(
+                            f"{runs_dir}: a run or sweep is writing ({who}); waited {wait_s:g} s; nothing was "
+                            "changed; rebuild when it is done (or stop it), or wait longer with --wait") from None
+                    time.sleep(0.1)
+            try:
+                yield
+            finally:
+                fcntl.flock(wfd, fcntl.LOCK_UN)
+        finally:
+            os.close(wfd)
+    finally:
+        try:
+            fcntl.flock(rfd, fcntl.LOCK_UN)
+        except OSError:  # pragma: no cover
+            pass
+        os.close(rfd)

@@ -90,6 +90,12 @@ def core_version() -> str | None:
     return v if isinstance(v, str) else None
 
 
+def _pid_start() -> int | None:
+    from .durable import proc_start
+
+    return proc_start(os.getpid())
+
+
 def collect(started: str, finished: str | None = None, status: str = "running",
             argv: list[str] | None = None) -> dict[str, Any]:
     """The ``env.json`` document of a run.
@@ -121,6 +127,7 @@ def collect(started: str, finished: str | None = None, status: str = "running",
         "platform": platform.platform(),
         "cpus": os.cpu_count(),
         "pid": os.getpid(),
+        "pid_start": _pid_start(),
         "cwd": os.getcwd(),
         "argv": list(argv) if argv is not None else list(sys.argv),
         "started": started,

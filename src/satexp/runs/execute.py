@@ -57,6 +57,14 @@ def run(req: RunRequest, runs_dir: Path, record: bool = True, argv: list[str] | 
         while storing is re-raised after the registry row says
         ``interrupted``.
     """
+    from .durable import writer_lock
+
+    with writer_lock(runs_dir):  # a `registry rebuild` waits for this run (and this run for it)
+        return _run(req, runs_dir, record, argv, on_case, recorder)
+
+
+def _run(req: RunRequest, runs_dir: Path, record: bool, argv: list[str] | None,
+         on_case: Callable[[str, str], None] | None, recorder: Any) -> RunSummary:
     t0 = time.perf_counter()
     reg = Registry(runs_dir)
     reg.ensure()  # a damaged registry is reported before any run folder is created
@@ -96,7 +104,7 @@ def run(req: RunRequest, runs_dir: Path, record: bool = True, argv: list[str] | 
             finished = envinfo.now_iso()
             wall = time.perf_counter() - t0
             try:
-                _finish_env(run_dir, finished, status)
+                _finish_env(run_dir, finished, status, wall)
             except StorageError:
                 pass  # the row below still records the outcome
             try:

@@ -25,12 +25,13 @@ from pathlib import Path
 from typing import Any
 
 from ..errors import RegistryDamaged, SatexpError, StorageError
-from .durable import HOST, os_error, pid_alive
+from .durable import HOST, os_error, pid_alive, proc_start, writer_lock
 
 FILENAME = "registry.sqlite"
 SQLITE_MAGIC = b"SQLite format 3\x00"
 INT64_MAX = 2**63 - 1
-NEW_COLUMNS = (("host", "TEXT"), ("pid", "INTEGER"), ("sweep_id", "TEXT"))
+NEW_COLUMNS = (("host", "TEXT"), ("pid", "INTEGER"), ("sweep_id", "TEXT"), ("pid_start", "INTEGER"))
+SWEEP_NEW_COLUMNS = (("pid_start", "INTEGER"),)
 BUSY_TIMEOUT_MS = 60_000
 
 SCHEMA = """
@@ -54,7 +55,8 @@ CREATE TABLE IF NOT EXISTS runs (
     metrics_json TEXT,
     host        TEXT,
     pid         INTEGER,
-    sweep_id    TEXT
+    sweep_id    TEXT,
+    pid_start   INTEGER
 );
 CREATE INDEX IF NOT EXISTS runs_experiment ON runs (experiment, started);
 CREATE INDEX IF NOT EXISTS runs_sweep ON runs (sweep_id);
@@ -69,7 +71,8 @@ CREATE TABLE IF NOT EXISTS sweeps (
     started     TEXT,
     finished    TEXT,
     host        TEXT,
-    pid         INTEGER
+    pid         INTEGER,
+    pid_start   INTEGER
 );
 CREATE TABLE IF NOT EXISTS vals (
     run_id    TEXT NOT NULL,
@@ -187,12 +190,46 @@ def live_status(row: dict[str, Any]) -> tuple[str, str]:
     st = row.get("status") or ""
     if st != "running":
         return st, ""
-    host, pid = row.get("host"), row.get("pid")
+    host, pid, start = row.get("host"), row.get("pid"), row.get("pid_start")
     if host and host != HOST:
         return "running", f"on host {host}"
-    if pid is None or not pid_alive(int(pid)):
-        return "crashed", "its process is gone" if pid is not None else "no PID recorded"
-    return "running", f"PID {pid}"
+    try:
+        pid_i = None if pid is None else int(pid)
+        start_i = None if start is None else int(start)
+    except (TypeError, ValueError):
+        return "crashed", f"unreadable PID {pid!r}"
+    if pid_i is None:
+        return "crashed", "no PID recorded"
+    if not pid_alive(pid_i, start_i):
+        if start_i is not None and pid_alive(pid_i):
+            return "crashed", f"its process is gone (PID {pid_i} is now another process)"
+        return "crashed", "its process is gone"
+    return "running", f"PID {pid_i}"
+
+
+def check_runs_dir(runs_dir: Path) -> None:
+    """One line for a runs directory that cannot even be looked at (a symbolic link loop, a file).
+
+    Raises
+    ------
+    StorageError
+    """
+    import errno
+    import os
+
+    try:
+        st = os.stat(runs_dir)
+    except FileNotFoundError:
+        return
+    except OSError as e:
+        if e.errno == errno.ELOOP:
+            raise StorageError(f"--runs-dir {runs_dir}: ELOOP: a symbolic link loop; point --runs-dir at a "
+                               "real directory") from None
+        raise os_error(runs_dir, e, "--runs-dir") from None
+    import stat
+
+    if not stat.S_ISDIR(st.st_mode):
+        raise StorageError(f"--runs-dir {runs_dir}: exists and is not a directory")
 
 
 class Registry:
@@ -207,6 +244,7 @@ class Registry:
     def __init__(self, runs_dir: Path | str) -> None:
         self.runs_dir = Path(runs_dir)
         self.path = self.runs_dir / FILENAME
+        self.bad_rows: list[str] = []  # one line per row a read skipped (unparseable JSON, bad PID)
 
     def _rebuild_hint(self) -> str:
         return f"run `satexp registry rebuild --runs-dir {self.runs_dir}`"
@@ -226,7 +264,13 @@ class Registry:
 
         Checks the file, not the tables: absent beside run folders, empty
         (truncated), or not an SQLite database.
+
+        Raises
+        ------
+        StorageError
+            The runs directory itself is unusable (a symbolic link loop).
         """
+        check_runs_dir(self.runs_dir)
         try:
             st = self.path.stat()
         except FileNotFoundError:
@@ -315,6 +359,18 @@ class Registry:
         import os
 
         if write:
+            with writer_lock(self.runs_dir):
+                with self._connect(True) as con:
+                    yield con
+            return
+        with self._connect(False) as con:
+            yield con
+
+    @contextmanager
+    def _connect(self, write: bool) -> Iterator[sqlite3.Connection]:
+        import os
+
+        if write:
             self.ensure()
         else:
             why = self.diagnose()
@@ -377,12 +433,15 @@ class Registry:
         if not {"runs", "vals", "sweeps"} <= have:
             self._retry(lambda: con.executescript(SCHEMA))
         cols = {r[1] for r in con.execute("PRAGMA table_info(runs)")}
-        for name, typ in NEW_COLUMNS:  # registries of earlier versions
-            if name not in cols:
+        scols = {r[1] for r in con.execute("PRAGMA table_info(sweeps)")}
+        for table, have_cols, new in (("runs", cols, NEW_COLUMNS), ("sweeps", scols, SWEEP_NEW_COLUMNS)):
+            for name, typ in new:  # registries of earlier versions
+                if name in have_cols:
+                    continue
                 try:
-                    self._retry(lambda: con.execute(f"ALTER TABLE runs ADD COLUMN {name} {typ}"))
+                    self._retry(lambda: con.execute(f"ALTER TABLE {table} ADD COLUMN {name} {typ}"))
                 except sqlite3.OperationalError as e:
-                    if "duplicate column" not in str(e):
+                    if "duplicate column" not in str(e) and "readonly" not in str(e):
                         raise
         if "sweep_id" not in cols:
             self._retry(lambda: con.execute("CREATE INDEX IF NOT EXISTS runs_sweep ON runs (sweep_id)"))
@@ -397,12 +456,13 @@ class Registry:
         with self.connect(write=True) as con:
             con.execute(
                 "INSERT INTO runs (run_id, experiment, seed, seed_num, engine, status, cases, path, started, "
-                "git_commit, git_dirty, sets, spec_json, host, pid) "
-                "VALUES (?, ?, ?, ?, ?, 'running', ?, ?, ?, ?, ?, ?, ?, ?, ?)",
+                "git_commit, git_dirty, sets, spec_json, host, pid, pid_start) "
+                "VALUES (?, ?, ?, ?, ?, 'running', ?, ?, ?, ?, ?, ?, ?, ?, ?, ?)",
                 (run_id, experiment, str(seed), seed_num(seed), engine,
                  ",".join(cases), str(path), started, git.get("commit"),
                  None if git.get("dirty") is None else int(bool(git.get("dirty"))),
-                 json.dumps(sets), json.dumps(spec), host or HOST, os.getpid() if pid is None else pid),
+                 json.dumps(sets), json.dumps(spec), host or HOST, os.getpid() if pid is None else pid,
+                 proc_start(os.getpid() if pid is None else pid)),
             )
             for case, pdict in spec.get("cases", {}).items():
                 rows = [(run_id, case, k, "param", _num(v), _txt(v))
@@ -443,14 +503,17 @@ class Registry:
 
     def upsert_sweep(self, sweep_id: str, experiment: str, def_hash: str, definition: dict[str, Any],
                      n_runs: int, status: str, started: str, message: str = "", finished: str | None = None,
-                     host: str | None = None, pid: int | None = None) -> None:
-        """Create or update the row of a sweep (``host``/``pid`` default to this process)."""
+                     host: str | None = None, pid: int | None = None, pid_start: int | None = None) -> None:
+        """Create or update the row of a sweep (``host``/``pid``/``pid_start`` default to this process)."""
         import os
 
+        if pid is None:
+            pid, pid_start = os.getpid(), proc_start(os.getpid())
         with self.connect(write=True) as con:
-            con.execute("INSERT OR REPLACE INTO sweeps VALUES (?, ?, ?, ?, ?, ?, ?, ?, ?, ?, ?)",
+            con.execute("INSERT OR REPLACE INTO sweeps (sweep_id, experiment, def_hash, definition, n_runs, status, "
+                        "message, started, finished, host, pid, pid_start) VALUES (?, ?, ?, ?, ?, ?, ?, ?, ?, ?, ?, ?)",
                         (sweep_id, experiment, def_hash, json.dumps(definition), n_runs, status, message,
-                         started, finished, host or HOST, os.getpid() if pid is None else pid))
+                         started, finished, HOST if host is None else host, pid, pid_start))
 
     def sweep(self, sweep_id: str) -> dict[str, Any] | None:
         """The row of a sweep (unique prefix allowed), with its live status, or ``None``."""
@@ -480,10 +543,15 @@ class Registry:
         with self.connect() as con:
             rows = [dict(r) for r in con.execute("SELECT * FROM runs WHERE sweep_id = ? ORDER BY run_id",
                                                  (sweep_id,))]
+        good = []
         for r in rows:
-            m = json.loads(r["metrics_json"]) if r.get("metrics_json") else {}
-            r["metrics"] = {c: v.get("metrics", {}) for c, v in m.get("cases", {}).items()}
-        return rows
+            try:
+                r["metrics"] = _metrics_of(r)
+            except (ValueError, TypeError, AttributeError) as e:
+                self.bad_rows.append(f"registry row {r.get('run_id')!r} is unreadable ({_why(e)}); skipped")
+                continue
+            good.append(r)
+        return good
 
     def finished_ids(self, sweep_id: str) -> set[str]:
         """Run ids of a sweep that need no redo (status ``ok``, ``diverged`` or ``failed``)."""
@@ -549,11 +617,17 @@ class Registry:
             rows = [dict(r) for r in con.execute(sql, args)]
         if limit is not None:
             rows = rows[-limit:]
+        good = []
         for r in rows:
-            m = json.loads(r["metrics_json"]) if r.get("metrics_json") else {}
-            r["metrics"] = {c: v.get("metrics", {}) for c, v in m.get("cases", {}).items()}
-            r["status"], r["note"] = live_status(r)
-        return rows
+            try:
+                r["metrics"] = _metrics_of(r)
+                r["status"], r["note"] = live_status(r)
+            except (ValueError, TypeError, AttributeError) as e:
+                self.bad_rows.append(f"registry row {r.get('run_id')!r} is unreadable ({_why(e)}); skipped; "
+                                     f"{self._rebuild_hint()} to restore it from its folder")
+                continue
+            good.append(r)
+        return good
 
     def get(self, run_id: str) -> dict[str, Any] | None:
         """The row of one run, or ``None``."""
@@ -567,6 +641,24 @@ class Registry:
             return int(con.execute("SELECT count(*) FROM runs").fetchone()[0])
 
 
+def _why(e: BaseException) -> str:
+    return f"{type(e).__name__}: {str(e).splitlines()[0] if str(e) else ''}"
+
+
+def _metrics_of(r: dict[str, Any]) -> dict[str, dict[str, Any]]:
+    """``{case: {metric: value}}`` of a row's ``metrics_json``; ValueError/TypeError when it is malformed."""
+    m = json.loads(r["metrics_json"]) if r.get("metrics_json") else {}
+    if not isinstance(m, dict):
+        raise TypeError(f"metrics_json is a {type(m).__name__}, not an object")
+    out = {}
+    for c, v in m.get("cases", {}).items():
+        mets = v.get("metrics", {})
+        if not isinstance(mets, dict):
+            raise TypeError(f"metrics of case {c!r} are a {type(mets).__name__}")
+        out[c] = mets
+    return out
+
+
 def _insert(con: sqlite3.Connection, rows: list[dict[str, Any]]) -> None:
     run_rows, val_rows = [], []
     flat: dict[int, list[tuple[str, float | None, str | None]]] = {}  # a sweep's runs share their params dicts
@@ -575,22 +667,29 @@ def _insert(con: sqlite3.Connection, rows: list[dict[str, Any]]) -> None:
     for r in rows:
         spec, mets = r.get("spec") or {}, r.get("metrics") or {}
         dirty = r.get("git_dirty")
-        run_rows.append((r["run_id"], r["experiment"], str(r["seed"]), seed_num(r["seed"]), r["engine"],
-                         r["status"], r.get("message", ""), r.get("cases", ""), str(r.get("path", "")),
+        sets = r.get("sets", [])
+        run_rows.append((r["run_id"], r["experiment"], str(r["seed"]),
+                         r["seed_num"] if "seed_num" in r else seed_num(r["seed"]), r["engine"],
+                         r["status"], r.get("message") or "", r.get("cases") or "", str(r.get("path") or ""),
                          r.get("started"), r.get("finished"), r.get("wall_s"), r.get("git_commit"),
-                         None if dirty is None else int(bool(dirty)), json.dumps(r.get("sets", [])),
-                         r.get("spec_json") or json.dumps(spec), json.dumps(mets), r.get("host"), r.get("pid"),
-                         r.get("sweep_id")))
-        for case, pd in spec.get("cases", {}).items():
-            params = pd.get("params", {})
-            if id(params) not in flat:
-                flat[id(params)] = [(k, _num(v), _txt(v)) for k, v in flatten_params(params).items()]
-            val_rows += [(r["run_id"], case, k, "param", num, txt) for k, num, txt in flat[id(params)]]
-        for case, c in mets.get("cases", {}).items():
-            val_rows += [(r["run_id"], case, k, "metric", v if v is None else float(v), None)
-                         for k, v in c.get("metrics", {}).items()]
+                         None if dirty is None else int(bool(dirty)), sets if isinstance(sets, str) else json.dumps(sets),
+                         r.get("spec_json") or json.dumps(spec), r.get("metrics_json") or json.dumps(mets),
+                         r.get("host"), r.get("pid"), r.get("sweep_id"), r.get("pid_start")))
+        try:
+            these = []
+            for case, pd in spec.get("cases", {}).items():
+                params = pd.get("params", {})
+                if id(params) not in flat:
+                    flat[id(params)] = [(k, _num(v), _txt(v)) for k, v in flatten_params(params).items()]
+                these += [(r["run_id"], case, k, "param", num, txt) for k, num, txt in flat[id(params)]]
+            for case, c in mets.get("cases", {}).items():
+                these += [(r["run_id"], case, k, "metric", v if v is None else float(v), None)
+                          for k, v in c.get("metrics", {}).items()]
+        except (AttributeError, TypeError, ValueError):  # a malformed document (a rebuilt row): no vals
+            these = []
+        val_rows += these
     con.executemany("INSERT OR REPLACE INTO runs (run_id, experiment, seed, seed_num, engine, status, message, "
                     "cases, path, started, finished, wall_s, git_commit, git_dirty, sets, spec_json, metrics_json, "
-                    "host, pid, sweep_id) VALUES (?, ?, ?, ?, ?, ?, ?, ?, ?, ?, ?, ?, ?, ?, ?, ?, ?, ?, ?, ?)",
+                    "host, pid, sweep_id, pid_start) VALUES (?, ?, ?, ?, ?, ?, ?, ?, ?, ?, ?, ?, ?, ?, ?, ?, ?, ?, ?, ?, ?)",
                     run_rows)
     con.executemany("INSERT OR REPLACE INTO vals VALUES (?, ?, ?, ?, ?, ?)", val_rows)

@@ -176,7 +176,9 @@ def store(run_dir: Path, run_id: str, req: RunRequest, out: RunOutput, started: 
     write_npz(run_dir / SIGNALS_FILE, cast(dict[str, Any], sarrs))
     doc = metrics_doc(run_id, req, out)
     _write_json(run_dir / METRICS_FILE, doc)
-    _write_json(run_dir / ENV_FILE, envinfo.collect(started, None, out.status, argv))
+    env = envinfo.collect(started, None, out.status, argv)
+    env["recording"] = rrd.name if record and out.cases else None  # `show`/`registry check`: missing or not made
+    _write_json(run_dir / ENV_FILE, env)
     if record and out.cases:
         if submitted:
             from .recorder import RecorderGone
@@ -209,13 +211,15 @@ def record_to(path: Path, run_id: str, req: RunRequest, out: RunOutput) -> None:
         raise SatexpError(f"cannot record {path.name}: {e}") from None
 
 
-def _finish_env(run_dir: Path, finished: str, status: str) -> None:
+def _finish_env(run_dir: Path, finished: str, status: str, wall_s: float | None = None) -> None:
     p = run_dir / ENV_FILE
     try:
         env = read_json_file(p, missing_ok=False)
     except StorageError:
         return
     env["finished"], env["status"] = finished, status
+    if wall_s is not None:
+        env["wall_s"] = wall_s  # so `registry rebuild` keeps it even without the old registry
     _write_json(p, env)
 
 
