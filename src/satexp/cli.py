@@ -769,6 +769,8 @@ def cmd_sweep(args: argparse.Namespace) -> int:
         return EXIT_INTERRUPTED
     finally:
         bar.close()
+    for note in res.notes:  # a killed pool worker, its runs resubmitted
+        print(f"  {note}")
     counts = ", ".join(f"{v} {k}" for k, v in sorted(res.statuses.items())) or "nothing to do"
     rate = res.done / res.wall_s if res.wall_s > 0 else 0.0
     print(f"sweep {pl.sweep_id}: {res.done} runs done ({counts}), {res.skipped} already finished, "

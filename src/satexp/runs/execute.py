@@ -59,6 +59,7 @@ def run(req: RunRequest, runs_dir: Path, record: bool = True, argv: list[str] | 
     """
     from .durable import writer_lock
 
+    Registry(runs_dir).ensure()  # a damaged registry is reported before any run folder is created
     with writer_lock(runs_dir):  # a `registry rebuild` waits for this run (and this run for it)
         return _run(req, runs_dir, record, argv, on_case, recorder)
 

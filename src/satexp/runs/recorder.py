@@ -22,6 +22,38 @@ from typing import Any
 from ..errors import SatexpError
 
 
+PR_SET_PDEATHSIG = 1  # <linux/prctl.h>
+
+
+def die_with_parent(parent: int) -> None:
+    """Make this (forked) process exit when ``parent`` dies, even by SIGKILL.
+
+    Linux: ``prctl(PR_SET_PDEATHSIG, SIGKILL)`` through ctypes, then a check
+    that the parent did not die before the call.  Elsewhere (and as a second
+    line of defence) a daemon thread polls ``os.getppid()``.
+    """
+    import ctypes
+    import ctypes.util
+    import os
+    import threading
+    import time
+
+    try:
+        libc = ctypes.CDLL(ctypes.util.find_library("c") or "libc.so.6", use_errno=True)
+        libc.prctl(PR_SET_PDEATHSIG, int(signal.SIGKILL), 0, 0, 0)
+    except (OSError, AttributeError):  # pragma: no cover - not Linux
+        pass
+    if os.getppid() != parent:  # it died before the prctl
+        os._exit(1)
+
+    def watch() -> None:
+        while os.getppid() == parent:
+            time.sleep(0.25)
+        os._exit(1)
+
+    threading.Thread(target=watch, daemon=True, name="satexp-parent-watch").start()
+
+
 class RecorderGone(RuntimeError):
     """The recorder process died or cannot be reached: record in-process instead."""
 
@@ -30,9 +62,12 @@ class RecorderProcess:
     """The forked recorder (Linux and macOS ``fork``; elsewhere :func:`start` returns None)."""
 
     def __init__(self) -> None:
+        import os
+
         ctx = mp.get_context("fork")
         self._conn, child = ctx.Pipe()
-        self._proc = ctx.Process(target=_main, args=(child,), name="satexp-recorder", daemon=True)
+        self._proc = ctx.Process(target=_main, args=(child, self._conn, os.getpid()), name="satexp-recorder",
+                                 daemon=True)
         self._proc.start()
         child.close()
 
@@ -93,9 +128,11 @@ def start() -> RecorderProcess | None:
         return None
 
 
-def _main(conn: Connection) -> None:  # pragma: no cover - runs in the child (its effect is tested)
+def _main(conn: Connection, parent_end: Connection, parent: int) -> None:  # pragma: no cover - in the child
     signal.signal(signal.SIGINT, signal.SIG_IGN)  # Ctrl-C is the parent's to handle
     signal.signal(signal.SIGTERM, signal.SIG_DFL)
+    die_with_parent(parent)  # a SIGKILLed `satexp run` leaves no orphan recorder
+    parent_end.close()  # so the pipe reads EOF once the parent is gone
     try:
         import rerun  # noqa: F401
         import rerun.blueprint  # noqa: F401

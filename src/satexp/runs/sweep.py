@@ -184,21 +184,16 @@ def _worker_init() -> None:
     """Pool workers leave SIGINT to the parent (which cancels and records), and exit when it dies.
 
     A forked worker holds the pool's pipes itself, so it would never see
-    them close after a SIGKILL of the parent; a watchdog thread checks the
-    parent PID instead.
+    them close after a SIGKILL of the parent: ``PR_SET_PDEATHSIG`` and a
+    watchdog thread (:func:`satexp.runs.recorder.die_with_parent`) end it.
     """
     import signal
-    import threading
+
+    from .recorder import die_with_parent
 
     signal.signal(signal.SIGINT, signal.SIG_IGN)
-    parent = os.getppid()
-
-    def watch() -> None:
-        while os.getppid() == parent:
-            time.sleep(0.2)
-        os._exit(1)
-
-    threading.Thread(target=watch, daemon=True, name="satexp-parent-watch").start()
+    signal.signal(signal.SIGTERM, signal.SIG_DFL)  # not the parent's "raise Terminated" handler
+    die_with_parent(os.getppid())
 
 
 def run_batch(items: list[tuple[str, int, str, Params, str]], record: str) -> list[dict[str, Any]]:
@@ -255,9 +250,117 @@ class Executor:
     submit: Callable[..., Any]
     as_completed: Callable[[list[Any]], Iterator[Any]]
     cancel: Callable[[list[Any]], None]
-    close: Callable[[], None]
+    close: Callable[..., None]
     workers: int
     address: str = ""
+    pool: Any = None  # the LocalPool of ``local``
+
+
+class LocalPool:
+    """A :class:`concurrent.futures.ProcessPoolExecutor` that can be torn down without blocking.
+
+    A pool whose worker was killed (the out-of-memory killer, a SIGKILL) is
+    *broken*: its futures fail with ``BrokenProcessPool``.  Its manager
+    thread may then wait for ever on the call-queue feeder, blocked writing
+    to a pipe no worker reads.  :meth:`abort` kills the workers, drains that
+    pipe so the threads can finish, and returns at once; :meth:`restart`
+    does that and opens a fresh pool.
+    """
+
+    def __init__(self, n: int) -> None:
+        self.n = n
+        self.pool: Any = None
+        self.procs: dict[int, Any] = {}
+        self.restarts = 0
+        self._open()
+
+    def _open(self) -> None:
+        import concurrent.futures as cf
+        import multiprocessing as mp
+
+        self.pool = cf.ProcessPoolExecutor(max_workers=self.n, mp_context=mp.get_context("fork"),
+                                           initializer=_worker_init)
+        self.procs = {}
+
+    def submit(self, fn: Callable[..., Any], *a: Any) -> Any:
+        """Submit to the current pool (and note its worker processes, to name a dead one later)."""
+        f = self.pool.submit(fn, *a)
+        self.procs.update(getattr(self.pool, "_processes", None) or {})
+        return f
+
+    def dead(self) -> str:
+        """The workers that died, as one phrase (``worker PID 12 killed by SIGKILL``)."""
+        import signal as _signal
+
+        out = []
+        for pid, p in list(self.procs.items()):
+            code = p.exitcode
+            if code is None or code == 0:
+                continue
+            if code < 0:
+                try:
+                    name = _signal.Signals(-code).name
+                except ValueError:
+                    name = f"signal {-code}"
+                hint = " (the out-of-memory killer?)" if -code == _signal.SIGKILL else ""
+                out.append(f"worker PID {pid} killed by {name}{hint}")
+            else:
+                out.append(f"worker PID {pid} exited with status {code}")
+        return "; ".join(out) or "a worker process died"
+
+    def abort(self) -> None:
+        """Kill the workers and drop the pool without waiting on it (safe on a broken pool)."""
+        pool, self.pool = self.pool, None
+        if pool is None:
+            return
+        import threading
+
+        procs = dict(self.procs)
+        procs.update(getattr(pool, "_processes", None) or {})
+        for p in procs.values():
+            try:
+                p.kill()
+            except (OSError, ValueError, AttributeError):
+                pass
+        q = getattr(pool, "_call_queue", None)
+        reader = getattr(q, "_reader", None)
+        if reader is not None:  # unblock the feeder thread, which writes to a pipe no worker reads any more
+
+            def drain() -> None:
+                try:
+                    while reader.poll(5.0):
+                        reader.recv_bytes()
+                except (OSError, EOFError, ValueError):
+                    pass
+
+            threading.Thread(target=drain, daemon=True, name="satexp-pool-drain").start()
+        try:
+            pool.shutdown(wait=False, cancel_futures=True)
+        except Exception:  # noqa: BLE001 - a broken pool may fail in its own bookkeeping
+            pass
+        for p in procs.values():
+            try:
+                p.join(timeout=2.0)
+            except (OSError, ValueError, AttributeError, AssertionError):
+                pass
+
+    def restart(self) -> None:
+        """Abort this pool and open a fresh one."""
+        self.abort()
+        self.restarts += 1
+        self._open()
+
+    def close(self, abort: bool = False) -> None:
+        """Shut the pool down: at once (``abort``: killing the workers), else waiting for idle workers."""
+        if abort:
+            self.abort()
+            return
+        pool, self.pool = self.pool, None
+        if pool is not None:
+            pool.shutdown(wait=True, cancel_futures=True)
+
+
+MAX_POOL_RESTARTS = 2  # a sweep whose workers keep dying stops as failed, keeping what completed
 
 
 def open_executor(spec: str, workers: int | None, listen: str = "127.0.0.1",
@@ -283,16 +386,14 @@ def open_executor(spec: str, workers: int | None, listen: str = "127.0.0.1",
         raise SatexpError(f"--workers {workers}: expected >= 1")
     if spec == "local":
         import concurrent.futures as cf
-        import multiprocessing as mp
 
-        pool = cf.ProcessPoolExecutor(max_workers=n, mp_context=mp.get_context("fork"), initializer=_worker_init)
+        lp = LocalPool(n)
 
         def cancel(fs: list[Any]) -> None:
             for f in fs:
                 f.cancel()
 
-        return Executor("local", pool.submit, cf.as_completed, cancel,
-                        lambda: pool.shutdown(wait=True, cancel_futures=True), n)
+        return Executor("local", lp.submit, cf.as_completed, cancel, lp.close, n, pool=lp)
     if spec == "dask" or spec.startswith(("dask://", "tcp://", "tls://")):
         try:
             import distributed
@@ -336,10 +437,10 @@ def open_executor(spec: str, workers: int | None, listen: str = "127.0.0.1",
                               f"{str(e).splitlines()[0] if str(e) else ''})") from None
         nw = len(client.scheduler_info().get("workers", {})) or n
 
-        def close() -> None:
-            client.close()
+        def close(abort: bool = False) -> None:
+            client.close(timeout=5 if abort else 30)
             if cluster is not None:
-                cluster.close()
+                cluster.close(timeout=5 if abort else 30)
 
         return Executor("dask", lambda fn, *a: client.submit(fn, *a, pure=False), distributed.as_completed,
                         client.cancel, close, nw, client.scheduler.address)
@@ -359,6 +460,7 @@ class SweepResult:
     wall_s: float = 0.0
     status: str = "complete"
     rrd: Path | None = None
+    notes: list[str] = field(default_factory=list)  # e.g. a worker killed and its runs resubmitted
 
 
 def batch_size(n_todo: int, workers: int) -> int:
@@ -437,10 +539,24 @@ def run_sweep(plan_: SweepPlan, runs_dir: Path, executor: str = "local", workers
     -------
     SweepResult
         ``status`` ``complete`` or ``interrupted`` (Ctrl-C, SIGTERM: the
-        finished batches are kept; the sweep can be resumed).
+        finished batches are kept; the sweep can be resumed).  A killed
+        pool worker (the out-of-memory killer) is detected: the lost runs
+        are resubmitted on a new pool, at most :data:`MAX_POOL_RESTARTS`
+        times, then the sweep stops as ``failed`` (:class:`SweepFailed`),
+        keeping what completed.
     """
     if record not in RECORD_MODES:
         raise SatexpError(f"--record {record!r}: expected one of {', '.join(RECORD_MODES)}")
+    from .durable import writer_lock
+
+    Registry(runs_dir).ensure()
+    with writer_lock(runs_dir):  # a `registry rebuild` waits for (or refuses) a sweep that is writing
+        return _run_sweep(plan_, runs_dir, executor, workers, record, listen, tls, argv, progress)
+
+
+def _run_sweep(plan_: SweepPlan, runs_dir: Path, executor: str, workers: int | None, record: str, listen: str,
+               tls: tuple[str, str, str] | None, argv: list[str] | None,
+               progress: Callable[[int, int], None] | None) -> SweepResult:
     t0 = time.perf_counter()
     reg = Registry(runs_dir)
     reg.ensure()
@@ -466,42 +582,61 @@ def run_sweep(plan_: SweepPlan, runs_dir: Path, executor: str = "local", workers
     status, message = "complete", ""
     ex: Executor | None = None
     futs: list[Any] = []
+    pending = {it[0]: it for it in todo}  # runs not yet written
+    aborting = True
     try:
         if todo:
             ex = open_executor(executor, workers, listen, tls)
-            bs = batch_size(len(todo), ex.workers)
-            for i in range(0, len(todo), bs):
-                chunk = [(rid, s, c, plan_.params[(g, c)], plan_.engine) for rid, g, s, c in todo[i:i + bs]]
-                futs.append(ex.submit(run_batch, chunk, record))
             if progress:
                 progress(0, len(todo))
-            for f in ex.as_completed(futs):
-                results = f.result()
-                rows = _rows_of(plan_, runs_dir, results, where, record, argv, git)
-                with deferred_interrupts():  # traces, batch file, then registry rows
-                    if record == "summary":
-                        _collect_summary(sdir, results)
-                    n_batch_files += 1
-                    write_json(sdir / BATCH_DIR / f"{n_batch_files:05d}-{os.getpid()}.json",
-                               {"format": "satexp-sweep-batch/1", "sweep_id": plan_.sweep_id,
-                                "rows": [_jsonable_row(r) for r in rows]})
-                    reg.insert_rows(rows)
-                for r in rows:
-                    res.statuses[r["status"]] = res.statuses.get(r["status"], 0) + 1
-                res.done += len(rows)
-                if progress:
-                    progress(res.done, len(todo))
+            while pending:
+                futs = _submit_all(ex, plan_, list(pending.values()), record)
+                broken = None
+                for f in ex.as_completed(futs):
+                    try:
+                        results = f.result()
+                    except _broken_pool_errors() as e:
+                        broken = e
+                        continue  # collect the batches that did finish
+                    rows = _rows_of(plan_, runs_dir, results, where, record, argv, git)
+                    with deferred_interrupts():  # traces, batch file, then registry rows
+                        if record == "summary":
+                            _collect_summary(sdir, results)
+                        n_batch_files += 1
+                        write_json(sdir / BATCH_DIR / f"{n_batch_files:05d}-{os.getpid()}.json",
+                                   {"format": "satexp-sweep-batch/1", "sweep_id": plan_.sweep_id,
+                                    "rows": [_jsonable_row(r) for r in rows]})
+                        reg.insert_rows(rows)
+                    for r in rows:
+                        pending.pop(r["run_id"], None)
+                        res.statuses[r["status"]] = res.statuses.get(r["status"], 0) + 1
+                    res.done += len(rows)
+                    if progress:
+                        progress(res.done, len(todo))
+                if broken is None:
+                    continue
+                lp = ex.pool
+                why = lp.dead() if lp is not None else str(broken)
+                if lp is None or lp.restarts >= MAX_POOL_RESTARTS:
+                    raise PoolBroken(f"the process pool broke {1 + (lp.restarts if lp else 0)} times ({why}); "
+                                     f"{res.done} of {len(todo)} runs done and kept, {len(pending)} not run")
+                lp.restart()
+                res.notes.append(f"{why}: {len(pending)} runs resubmitted on a new pool")
+        aborting = False
     except KeyboardInterrupt:
         status, message = "interrupted", f"interrupted after {res.done} of {len(todo)} runs"
         raise
+    except PoolBroken as e:
+        status, message = "failed", str(e)
+        raise SweepFailed(f"sweep {plan_.sweep_id} failed: {e}; resume with `satexp sweep --resume "
+                          f"{plan_.sweep_id} --runs-dir {runs_dir}`") from None
     except BaseException as e:
         status, message = "failed", f"{type(e).__name__}: {e}"
         raise
     finally:
-        if ex is not None:
-            with deferred_interrupts():
-                ex.cancel(futs)
-                ex.close()
+        if ex is not None:  # never with SIGINT/SIGTERM held: an abort does not block
+            ex.cancel(futs)
+            ex.close(abort=aborting)
         res.status = status
         res.wall_s = time.perf_counter() - t0
         with deferred_interrupts():
@@ -512,6 +647,31 @@ def run_sweep(plan_: SweepPlan, runs_dir: Path, executor: str = "local", workers
 
         res.rrd = write_summary_rrd(runs_dir, plan_.sweep_id)
     return res
+
+
+class SweepFailed(SatexpError):
+    """A sweep stopped as ``failed`` (its finished runs kept): one line, exit status 1."""
+
+    exit_code = 1
+
+
+class PoolBroken(RuntimeError):
+    """The process pool broke more than :data:`MAX_POOL_RESTARTS` times."""
+
+
+def _broken_pool_errors() -> tuple[type[BaseException], ...]:
+    from concurrent.futures.process import BrokenProcessPool
+
+    return (BrokenProcessPool,)
+
+
+def _submit_all(ex: Executor, plan_: SweepPlan, todo: list[tuple[str, int, int, str]], record: str) -> list[Any]:
+    bs = batch_size(len(todo), ex.workers)
+    futs = []
+    for i in range(0, len(todo), bs):
+        chunk = [(rid, s, c, plan_.params[(g, c)], plan_.engine) for rid, g, s, c in todo[i:i + bs]]
+        futs.append(ex.submit(run_batch, chunk, record))
+    return futs
 
 
 def _jsonable_row(r: dict[str, Any]) -> dict[str, Any]:
