@@ -364,7 +364,7 @@ MAX_POOL_RESTARTS = 2  # a sweep whose workers keep dying stops as failed, keepi
 
 
 def open_executor(spec: str, workers: int | None, listen: str = "127.0.0.1",
-                  tls: tuple[str, str, str] | None = None) -> Executor:
+                  tls: tuple[str, str, str] | None = None, connect_timeout: float | None = None) -> Executor:
     """``local`` (a process pool), ``dask`` (a LocalCluster) or ``dask://HOST:PORT`` / ``tls://HOST:PORT``.
 
     Parameters
@@ -376,6 +376,9 @@ def open_executor(spec: str, workers: int | None, listen: str = "127.0.0.1",
         Interface a LocalCluster (and its dashboard) listens on.
     tls : (ca, cert, key), optional
         Files for :class:`distributed.security.Security` (``tls://`` addresses, or a TLS LocalCluster).
+    connect_timeout : float, optional
+        Deadline of connect-and-handshake with a scheduler (default
+        :data:`CONNECT_TIMEOUT_S`), whatever the peer does (:func:`probe_scheduler`).
 
     Raises
     ------
@@ -412,6 +415,7 @@ def open_executor(spec: str, workers: int | None, listen: str = "127.0.0.1",
         elif spec.startswith("tls://"):
             raise SatexpError(f"--executor {spec}: a tls:// scheduler needs --tls-ca, --tls-cert and --tls-key")
         cluster = None
+        host, dashboard = listen_address(listen) if spec == "dask" else ("", None)
         try:
             if spec == "dask":
                 proto = "tls://" if security else "tcp://"
@@ -424,17 +428,25 @@ def open_executor(spec: str, workers: int | None, listen: str = "127.0.0.1",
                        if k != "MALLOC_TRIM_THRESHOLD_"}
                 dask.config.set({"distributed.nanny.pre-spawn-environ": env})
                 cluster = distributed.LocalCluster(n_workers=n, threads_per_worker=1, processes=True,
-                                                   host=listen, protocol=proto, security=security,
-                                                   dashboard_address=f"{listen}:0", silence_logs=50)
-                client = distributed.Client(cluster, security=security)
+                                                   host=host, protocol=proto, security=security,
+                                                   dashboard_address=dashboard, silence_logs=50)
+                client = distributed.Client(cluster, security=security, timeout=f"{CONNECT_TIMEOUT_S}s")
             else:
                 addr = "tcp://" + spec[len("dask://"):] if spec.startswith("dask://") else spec
-                client = distributed.Client(addr, security=security, timeout="10s")
-        except (OSError, TimeoutError, ValueError) as e:
+                deadline = CONNECT_TIMEOUT_S if connect_timeout is None else connect_timeout
+                probe_scheduler(addr, deadline, security, what=f"--executor {spec}")
+                client = _client_with_deadline(distributed, addr, security, deadline, spec)
+        except SatexpError:
             if cluster is not None:
                 cluster.close()
-            raise SatexpError(f"--executor {spec}: cannot start or reach the Dask cluster ({type(e).__name__}: "
-                              f"{str(e).splitlines()[0] if str(e) else ''})") from None
+            raise
+        except Exception as e:  # noqa: BLE001 - distributed raises many kinds; the user gets one line
+            if cluster is not None:
+                try:
+                    cluster.close(timeout=5)
+                except Exception:  # noqa: BLE001
+                    pass
+            raise SatexpError(f"--executor {spec}: cannot start or reach the Dask cluster ({_one_line(e)})") from None
         nw = len(client.scheduler_info().get("workers", {})) or n
 
         def close(abort: bool = False) -> None:
@@ -445,6 +457,179 @@ def open_executor(spec: str, workers: int | None, listen: str = "127.0.0.1",
         return Executor("dask", lambda fn, *a: client.submit(fn, *a, pure=False), distributed.as_completed,
                         client.cancel, close, nw, client.scheduler.address)
     raise SatexpError(f"--executor {spec!r}: expected local, dask, dask://HOST:PORT or tls://HOST:PORT")
+
+
+CONNECT_TIMEOUT_S = 10.0  # connect and handshake with a Dask scheduler, whatever the peer does
+
+
+def _one_line(e: BaseException) -> str:
+    """The innermost cause of an exception, as ``Type: first line``."""
+    while e.__cause__ is not None and e.__cause__ is not e:
+        e = e.__cause__
+    text = str(e).strip().splitlines()
+    return f"{type(e).__name__}: {text[0]}" if text else type(e).__name__
+
+
+def listen_address(listen: str) -> tuple[str, str | None]:
+    """The host for a LocalCluster (``[::1]`` for IPv6) and its dashboard address, from ``--listen``.
+
+    IPv4 and ``localhost``: the dashboard listens on the same address (port
+    chosen by the system).  IPv6: distributed cannot parse a bracketed
+    dashboard address, so it takes its default port on the same host.
+
+    Raises
+    ------
+    SatexpError
+        Not an IP address or ``localhost``, or not an address of this machine.
+    """
+    import ipaddress
+    import socket
+
+    h = listen.strip()
+    bare = h[1:-1] if h.startswith("[") and h.endswith("]") else h
+    if bare == "localhost":
+        bare = "127.0.0.1"
+    try:
+        ip = ipaddress.ip_address(bare)
+    except ValueError:
+        raise SatexpError(f"--listen {listen!r}: expected an IP address of this machine, e.g. 127.0.0.1 or ::1 "
+                          "(no port, no scheme)") from None
+    fam = socket.AF_INET6 if ip.version == 6 else socket.AF_INET
+    try:
+        with socket.socket(fam, socket.SOCK_STREAM) as sk:
+            sk.bind((str(ip), 0))
+    except OSError as e:
+        raise SatexpError(f"--listen {listen!r}: cannot listen there ({e.strerror or e}); use an address of "
+                          "this machine, e.g. 127.0.0.1") from None
+    if ip.version == 6:
+        return f"[{ip}]", None
+    return str(ip), f"{ip}:0"
+
+
+def probe_scheduler(address: str, timeout_s: float, security: Any = None, what: str = "") -> None:
+    """Check that ``address`` is a Dask scheduler, within ``timeout_s`` whatever the peer does.
+
+    A scheduler speaks first: on accepting a connection it sends its
+    handshake, one message framed as distributed's TCP comm frames it
+    (``<Q total><Q nframes><Q lengths...><frames>``).  This connects (TLS
+    for ``tls://``, with ``security``'s client context), reads that message
+    under one deadline and checks its frame structure and content, before
+    :class:`distributed.Client` sees the peer.  An HTTP server (the
+    dashboard port), a silent listener or a peer sending garbage is refused
+    in one line.
+
+    Raises
+    ------
+    SatexpError
+    """
+    import socket
+    import struct
+
+    what = what or address
+    proto, _, loc = address.partition("://")
+    if proto not in ("tcp", "tls") or not loc:
+        raise SatexpError(f"{what}: expected tcp://HOST:PORT or tls://HOST:PORT")
+    if loc.startswith("["):
+        host, _, rest = loc[1:].partition("]")
+        port_s = rest[1:] if rest.startswith(":") else ""
+    else:
+        host, _, port_s = loc.rpartition(":")
+    try:
+        port = int(port_s)
+        if not 0 < port < 65536 or not host:
+            raise ValueError
+    except ValueError:
+        raise SatexpError(f"{what}: expected HOST:PORT with a port 1-65535, got {loc!r}") from None
+    deadline = time.monotonic() + timeout_s
+
+    def left() -> float:
+        t = deadline - time.monotonic()
+        if t <= 0:
+            raise TimeoutError
+        return t
+
+    sock = None
+    try:
+        sock = socket.create_connection((host, port), timeout=left())
+        if proto == "tls":
+            if security is None:
+                raise SatexpError(f"{what}: a tls:// scheduler needs --tls-ca, --tls-cert and --tls-key")
+            ctx = security.get_connection_args("client").get("ssl_context")
+            sock.settimeout(left())
+            sock = ctx.wrap_socket(sock, server_hostname=host)
+        buf = b""
+
+        def need(n: int) -> None:
+            nonlocal buf
+            while len(buf) < n:
+                sock.settimeout(left())
+                chunk = sock.recv(min(65536, n - len(buf)))
+                if not chunk:
+                    raise ConnectionResetError("the peer closed the connection")
+                buf += chunk
+
+        need(16)
+        total, nframes = struct.unpack_from("<QQ", buf)
+        if not (1 <= nframes <= 16 and 8 * (1 + nframes) <= total <= 1 << 20):
+            raise _NotScheduler(f"it sent {buf[:16]!r}..., not a Dask handshake frame")
+        need(8 + total)
+        lens = struct.unpack_from(f"<{nframes}Q", buf, 16)
+        if 8 * (1 + nframes) + sum(lens) != total:
+            raise _NotScheduler("it sent a bad frame (lengths do not add up)")
+        from distributed.protocol.core import loads
+
+        off, frames = 16 + 8 * nframes, []
+        for n_ in lens:
+            frames.append(buf[off:off + n_])
+            off += n_
+        try:
+            msg = loads(frames, deserialize=False)
+        except Exception as e:  # noqa: BLE001 - any decoding failure is a bad frame
+            raise _NotScheduler(f"it sent a bad frame ({_one_line(e)})") from None
+        if not isinstance(msg, dict) or "pickle-protocol" not in msg:
+            raise _NotScheduler("its first message is not a Dask handshake")
+    except TimeoutError:
+        raise SatexpError(f"{what}: no Dask handshake within {timeout_s:g} s (a silent peer, or not a Dask "
+                          "scheduler: an HTTP server such as the dashboard port?)") from None
+    except _NotScheduler as e:
+        raise SatexpError(f"{what}: not a Dask scheduler: {e}") from None
+    except SatexpError:
+        raise
+    except OSError as e:
+        raise SatexpError(f"{what}: cannot connect ({_one_line(e)})") from None
+    finally:
+        if sock is not None:
+            try:
+                sock.close()
+            except OSError:  # pragma: no cover
+                pass
+
+
+class _NotScheduler(Exception):
+    pass
+
+
+def _client_with_deadline(distributed: Any, addr: str, security: Any, timeout_s: float, spec: str) -> Any:
+    """``distributed.Client(addr)``, given up on after ``timeout_s`` (+2 s) whatever the peer does."""
+    import threading
+
+    box: dict[str, Any] = {}
+
+    def connect() -> None:
+        try:
+            box["client"] = distributed.Client(addr, security=security, timeout=f"{timeout_s}s")
+        except BaseException as e:  # noqa: BLE001 - handed to the caller
+            box["error"] = e
+
+    th = threading.Thread(target=connect, daemon=True, name="satexp-dask-connect")
+    th.start()
+    th.join(timeout_s + 2.0)
+    if th.is_alive():
+        raise SatexpError(f"--executor {spec}: the Dask scheduler did not complete its handshake within "
+                          f"{timeout_s:g} s")
+    if "error" in box:
+        raise SatexpError(f"--executor {spec}: cannot reach the Dask scheduler ({_one_line(box['error'])})")
+    return box["client"]
 
 
 # ------------------------------------------------------------------ the sweep
