@@ -354,6 +354,10 @@ def test_viewer_command_and_missing_file(tmp_path):
     assert cmd[-1] == str(f)
     assert cmd[cmd.index("--bind") + 1] == "127.0.0.1" and "--web-viewer" in cmd
     assert "--web-viewer" not in viewer_command(f)
+    native = viewer_command(f)  # the native viewer's gRPC server too: loopback unless asked
+    assert native[native.index("--bind") + 1] == "127.0.0.1"
+    asked = viewer_command(f, bind="0.0.0.0")
+    assert asked[asked.index("--bind") + 1] == "0.0.0.0"
     with pytest.raises(RecordingError, match="no recording at"):
         view(f)
 
@@ -517,13 +521,21 @@ def test_run_spawn_starts_or_reuses_the_viewer_and_streams(tmp_path, monkeypatch
     spawned: list[int] = []
     fakes: list[_FakeViewer] = []
 
-    def fake_spawn(*, port: int, connect: bool, **_: object) -> None:
-        assert connect is False  # the recording stream itself gets the sinks
+    class _Proc:
+        returncode = None
+
+        def poll(self) -> None:
+            return None
+
+    def fake_popen(cmd: list[str], **_: object) -> _Proc:
+        # the viewer is started listening on loopback only, on the port asked
+        assert cmd[cmd.index("--bind") + 1] == "127.0.0.1" and cmd[cmd.index("--port") + 1] == str(port)
         spawned.append(port)
         fakes.append(_FakeViewer(port, tmp_path / "received.rrd"))
+        return _Proc()
 
     monkeypatch.setattr(record_mod, "VIEWER_PORT", port)
-    monkeypatch.setattr(record_mod.rr, "spawn", fake_spawn)
+    monkeypatch.setattr(record_mod, "_popen", fake_popen)
     try:
         rc = cli.main(["run", "pendulum", "--set", "t_final=1", "--spawn", "--runs-dir", str(tmp_path / "runs")])
     finally:

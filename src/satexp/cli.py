@@ -624,7 +624,7 @@ def cmd_view(args: argparse.Namespace) -> int:
     from .recording import view
 
     try:
-        view(rrd, web=args.web)
+        view(rrd, web=args.web, bind=args.bind)
     except ValueError as e:  # RecordingError
         raise SatexpError(str(e)) from None
     return EXIT_OK
@@ -938,6 +938,8 @@ def build_parser() -> argparse.ArgumentParser:
     p.add_argument("runs", nargs="+", metavar="RUN", help="run id, unique prefix, 'latest', or a run directory")
     p.add_argument("--web", action="store_true", help="web viewer in the browser instead of the native one")
     p.add_argument("--save", metavar="FILE", help="write the recording to FILE and do not open a viewer")
+    p.add_argument("--bind", default="127.0.0.1", metavar="ADDR",
+                   help="address the viewer's servers listen on (default 127.0.0.1: this machine only)")
     _runs_dir_arg(p)
     p.set_defaults(func=cmd_view)
 

@@ -771,13 +771,23 @@ def live(urls: Sequence[str]) -> Iterator[list[str]]:
         _LIVE_URLS[:] = saved
 
 
-def spawn_viewer(port: int | None = None) -> str:
-    """Start the native Rerun viewer listening on ``port`` (or reuse the one already there).
+def _popen(cmd: list[str], **kw: Any) -> Any:
+    """``subprocess.Popen`` (a seam for the tests' fake viewer)."""
+    return subprocess.Popen(cmd, **kw)
+
+
+def spawn_viewer(port: int | None = None, bind: str = "127.0.0.1") -> str:
+    """Start the native Rerun viewer listening on ``bind:port`` (or reuse the one already there).
+
+    The viewer is started as ``rerun --port PORT --bind BIND`` (``rr.spawn``
+    has no bind address, and its gRPC server would listen on 0.0.0.0).
 
     Parameters
     ----------
     port : int, optional
         Default :data:`VIEWER_PORT`.
+    bind : str
+        Address its gRPC server listens on (default loopback only).
 
     Returns
     -------
@@ -789,33 +799,47 @@ def spawn_viewer(port: int | None = None) -> str:
     RecordingError
         The viewer cannot be started.
     """
+    import time
+
     port = VIEWER_PORT if port is None else port
-    try:
-        rr.spawn(port=port, connect=False, hide_welcome_screen=True)
-    except (OSError, RuntimeError) as exc:
-        raise RecordingError(f"cannot start the Rerun viewer: {exc}") from None
     url = grpc_url(port)
-    for _ in range(50):  # it takes a moment to listen
+    try:
+        return check_url(url, timeout=0.2)  # one is already there: reuse it
+    except RecordingError:
+        pass
+    cmd = viewer_command(None, bind=bind) + ["--port", str(port), "--hide-welcome-screen",
+                                             "--memory-limit", "75%", "--server-memory-limit", "1GiB"]
+    env = dict(os.environ)
+    env.setdefault("RERUN_ANALYTICS", "off")
+    try:
+        proc = _popen(cmd, env=env, stdin=subprocess.DEVNULL, stdout=subprocess.DEVNULL,
+                                stderr=subprocess.DEVNULL, start_new_session=True)
+    except OSError as exc:
+        raise RecordingError(f"cannot start the Rerun viewer: {exc}") from None
+    for _ in range(100):  # it takes a moment to listen
         try:
             return check_url(url, timeout=0.2)
         except RecordingError:
-            import time
-
+            if proc.poll() is not None:
+                raise RecordingError(f"the Rerun viewer exited at once (status {proc.returncode}; no display?); "
+                                     "record to a file and open it with `satexp view --web`") from None
             time.sleep(0.1)
     raise RecordingError(f"the Rerun viewer did not start listening on port {port}")
 
 
 # ---------------------------------------------------------------- viewer
-def viewer_command(path: Path, web: bool = False) -> list[str]:
+def viewer_command(path: Path | None, web: bool = False, bind: str = "127.0.0.1") -> list[str]:
     """The command line that opens ``path`` in the Rerun viewer.
 
     Parameters
     ----------
-    path : Path
-        A ``.rrd`` file.
+    path : Path or None
+        A ``.rrd`` file (``None``: an empty viewer, for live streams).
     web : bool
-        Serve the web viewer on 127.0.0.1 (and open a browser) instead of the
-        native viewer.
+        Serve the web viewer (and open a browser) instead of the native viewer.
+    bind : str
+        Address the viewer's servers listen on: loopback unless asked
+        (the native viewer's gRPC server defaults to 0.0.0.0 otherwise).
 
     Returns
     -------
@@ -824,11 +848,12 @@ def viewer_command(path: Path, web: bool = False) -> list[str]:
     exe = shutil.which("rerun")
     cmd = [exe] if exe else [sys.executable, "-m", "rerun"]
     if web:
-        cmd += ["--web-viewer", "--bind", "127.0.0.1"]
-    return cmd + [str(path)]
+        cmd += ["--web-viewer"]
+    cmd += ["--bind", bind]
+    return cmd + ([] if path is None else [str(path)])
 
 
-def view(path: Path, web: bool = False) -> None:
+def view(path: Path, web: bool = False, bind: str = "127.0.0.1") -> None:
     """Open a recording in the native Rerun viewer, or with ``web=True`` in a browser.
 
     Blocks until the viewer exits (for the web viewer: until interrupted).
@@ -838,7 +863,9 @@ def view(path: Path, web: bool = False) -> None:
     path : Path
         A ``.rrd`` file.
     web : bool
-        Serve the web viewer on 127.0.0.1 instead of opening the native one.
+        Serve the web viewer instead of opening the native one.
+    bind : str
+        Address the viewer listens on (default 127.0.0.1).
 
     Raises
     ------
@@ -848,7 +875,7 @@ def view(path: Path, web: bool = False) -> None:
     path = Path(path)
     if not path.is_file():
         raise RecordingError(f"no recording at {path}")
-    cmd = viewer_command(path, web=web)
+    cmd = viewer_command(path, web=web, bind=bind)
     env = dict(os.environ)
     env.setdefault("RERUN_ANALYTICS", "off")
     try:
