@@ -756,12 +756,15 @@ def cmd_sweep(args: argparse.Namespace) -> int:
         tls = (args.tls_ca, args.tls_cert, args.tls_key)
     if args.workers is not None and args.workers < 1:
         raise SatexpError(f"--workers {args.workers}: expected >= 1")
+    ct = args.connect_timeout
+    if ct is not None and not (0 < ct < 1e6):
+        raise SatexpError(f"--connect-timeout {ct}: expected seconds > 0")
     bar = _SweepProgress(f"sweep {pl.sweep_id}", not args.no_progress)
     print(f"sweep {pl.sweep_id}: {pl.n_runs} runs ({len(pl.points)} grid points x {len(seeds)} seeds x "
           f"{len(pl.cases)} cases), executor {args.executor}")
     try:
         res = run_sweep(pl, runs_dir, args.executor, args.workers, args.record, args.listen, tls,
-                        argv=["satexp", *args.argv], progress=bar)
+                        argv=["satexp", *args.argv], progress=bar, connect_timeout=args.connect_timeout)
     except KeyboardInterrupt:
         bar.close()
         print(f"sweep {pl.sweep_id}: INTERRUPTED; resume with `satexp sweep --resume {pl.sweep_id} "
@@ -1002,6 +1005,8 @@ def build_parser() -> argparse.ArgumentParser:
                    help="none: metrics only (default); summary: also a .rrd of the distributions and the e1 "
                         "envelope; all: a full run folder per run")
     p.add_argument("--resume", metavar="SWEEP_ID", help="resume this sweep (its definition is stored)")
+    p.add_argument("--connect-timeout", type=float, default=None, metavar="SECONDS",
+                   help="deadline to connect to a Dask scheduler and complete its handshake (default 10)")
     p.add_argument("--listen", default="127.0.0.1", metavar="ADDR",
                    help="interface of a LocalCluster and its dashboard (default 127.0.0.1)")
     p.add_argument("--tls-ca", metavar="FILE", help="CA certificate (tls:// clusters)")

@@ -399,11 +399,25 @@ def _from_old(r: dict[str, Any]) -> dict[str, Any]:
 
 
 def _merge(new: dict[str, Any], old: dict[str, Any] | None) -> dict[str, Any]:
-    """A row rebuilt from its folder, with what the folder lacks (``wall_s``, PID, ...) from the old row."""
-    if old:
-        for k in _KEEP:
-            if new.get(k) in (None, "") and old.get(k) not in (None, ""):
-                new[k] = old[k]
+    """A row rebuilt from its folder, keeping every field of the old row (``wall_s``, PID, spec text, ...).
+
+    The folder decides the status (and then the message, when they differ);
+    every other column the old row holds is kept as it was, its JSON texts
+    only when they parse.
+    """
+    if not old:
+        return new
+    for k, v in old.items():
+        if v is None or k in ("status", "message"):
+            continue
+        if k in ("spec_json", "metrics_json", "sets"):
+            try:
+                json.loads(v)
+            except (TypeError, ValueError):
+                continue
+        new[k] = v
+    if old.get("status") == new.get("status") and old.get("message") is not None:
+        new["message"] = old["message"]
     return new
 
 

@@ -703,7 +703,8 @@ def _rows_of(plan_: SweepPlan, runs_dir: Path, results: list[dict[str, Any]], wh
 
 def run_sweep(plan_: SweepPlan, runs_dir: Path, executor: str = "local", workers: int | None = None,
               record: str = "none", listen: str = "127.0.0.1", tls: tuple[str, str, str] | None = None,
-              argv: list[str] | None = None, progress: Callable[[int, int], None] | None = None) -> SweepResult:
+              argv: list[str] | None = None, progress: Callable[[int, int], None] | None = None,
+              connect_timeout: float | None = None) -> SweepResult:
     """Run (or resume) a sweep; finished runs are skipped.
 
     Parameters
@@ -719,6 +720,8 @@ def run_sweep(plan_: SweepPlan, runs_dir: Path, executor: str = "local", workers
     argv : list of str, optional
     progress : callable, optional
         ``progress(done, total)`` after each batch (``total`` counts the runs still to do).
+    connect_timeout : float, optional
+        Deadline to connect to a Dask scheduler (see :func:`open_executor`).
 
     Returns
     -------
@@ -736,12 +739,12 @@ def run_sweep(plan_: SweepPlan, runs_dir: Path, executor: str = "local", workers
 
     Registry(runs_dir).ensure()
     with writer_lock(runs_dir):  # a `registry rebuild` waits for (or refuses) a sweep that is writing
-        return _run_sweep(plan_, runs_dir, executor, workers, record, listen, tls, argv, progress)
+        return _run_sweep(plan_, runs_dir, executor, workers, record, listen, tls, argv, progress, connect_timeout)
 
 
 def _run_sweep(plan_: SweepPlan, runs_dir: Path, executor: str, workers: int | None, record: str, listen: str,
                tls: tuple[str, str, str] | None, argv: list[str] | None,
-               progress: Callable[[int, int], None] | None) -> SweepResult:
+               progress: Callable[[int, int], None] | None, connect_timeout: float | None) -> SweepResult:
     t0 = time.perf_counter()
     reg = Registry(runs_dir)
     reg.ensure()
@@ -771,7 +774,7 @@ def _run_sweep(plan_: SweepPlan, runs_dir: Path, executor: str, workers: int | N
     aborting = True
     try:
         if todo:
-            ex = open_executor(executor, workers, listen, tls)
+            ex = open_executor(executor, workers, listen, tls, connect_timeout)
             if progress:
                 progress(0, len(todo))
             while pending:
