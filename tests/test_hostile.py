@@ -65,9 +65,9 @@ def one_line_error(r: subprocess.CompletedProcess[str], *words: str) -> None:
         assert w in err, (w, err)
 
 
-def table(reg: Path, name: str = "runs") -> dict[str, tuple[Any, ...]]:
+def table(reg: Path, name: str = "runs", immutable: bool = False) -> dict[str, tuple[Any, ...]]:
     """Every row of a registry table, all columns, keyed by its id (read-only)."""
-    con = sqlite3.connect(f"file:{reg}?mode=ro", uri=True)
+    con = sqlite3.connect(f"file:{reg}?mode=ro" + ("&immutable=1" if immutable else ""), uri=True)
     try:
         cols = [r[1] for r in con.execute(f"PRAGMA table_info({name})")]
         key = cols.index("run_id" if name == "runs" else "sweep_id")
@@ -125,6 +125,10 @@ def populated(tmp_path_factory: pytest.TempPathFactory) -> Path:
     return rd
 
 
+def backups_of(rd: Path) -> list[Path]:
+    return sorted(b for b in rd.glob("registry.sqlite.old-*") if not b.name.endswith(("-wal", "-shm")))
+
+
 def fresh_copy(src: Path, dst: Path) -> Path:
     shutil.copytree(src, dst, symlinks=True)
     return dst
@@ -140,8 +144,8 @@ def test_rebuild_keeps_every_field_of_every_row(populated: Path, tmp_path: Path)
     assert r.returncode == 0 and "123 runs, 1 sweeps" in r.stdout, r
     assert table(reg) == before  # every column of every row, wall_s included
     assert table(reg, "sweeps") == before_sw and vals(reg) == before_vals
-    backups = sorted(rd.glob("registry.sqlite.old-*"))
-    assert len(backups) == 1 and str(backups[0]) in r.stdout and table(backups[0]) == before
+    backups = backups_of(rd)
+    assert len(backups) == 1 and str(backups[0]) in r.stdout and table(backups[0], immutable=True) == before
     # with the registry gone, the folders alone still give every row, wall_s included (env.json / batch files)
     for f in rd.glob("registry.sqlite*"):
         f.unlink()
@@ -173,16 +177,15 @@ def test_rebuild_killed_at_20_random_points_loses_no_row(populated: Path, tmp_pa
         out, err = p.communicate(timeout=60)
         assert "Traceback" not in out + err, (trial, sig, delay, err)
         if p.returncode == 130:
-            assert "untouched" in err and err.count("\n") == 1, err
+            # one line: "untouched" once the rebuild began, plain "interrupted" during the interpreter's start-up
+            assert "interrupted" in err and err.count("\n") == 1, err
         outcome = {0: "completed", 130: "interrupted", -9: "killed", -15: "killed", -2: "killed"}.get(
             p.returncode, f"rc {p.returncode}")
         assert not outcome.startswith("rc"), (trial, sig, delay, out, err)
         outcomes[outcome] = outcomes.get(outcome, 0) + 1
         assert table(reg) == before, (trial, sig, delay)  # 0 rows lost, no field changed
-        backups = list(rd.glob("registry.sqlite.old-*"))
-        assert len(backups) == len(set(backups))
-        for b in backups:
-            assert len(table(b)) == len(before), b  # every backup is a whole registry
+        for b in backups_of(rd):
+            assert len(table(b, immutable=True)) == len(before), b  # every backup is a whole registry
     assert outcomes.get("completed", 0) + outcomes.get("interrupted", 0) + outcomes.get("killed", 0) == 20
     assert outcomes.get("interrupted", 0) + outcomes.get("killed", 0) >= 5, outcomes  # the kills landed
     # a rebuild after all that still works and finds no leftover of the killed ones
@@ -222,7 +225,7 @@ def test_two_rebuilds_at_once_and_a_writer(populated: Path, tmp_path: Path) -> N
         fcntl.flock(f, fcntl.LOCK_EX)
         r = satexp("registry", "rebuild", "--runs-dir", str(rd))
     one_line_error(r, "another `satexp registry rebuild` is running", f"PID {os.getpid()}", "nothing was changed")
-    assert table(reg) == before and not list(rd.glob("registry.sqlite.old-*"))
+    assert table(reg) == before and not backups_of(rd)
     # a run or sweep writing: waited for, then refused naming it
     with writer_lock(rd):
         t0 = time.monotonic()
@@ -242,9 +245,9 @@ def test_two_rebuilds_at_once_and_a_writer(populated: Path, tmp_path: Path) -> N
     res = [(p.wait(timeout=60), p.stderr.read() if p.stderr else "") for p in ps]
     for rc, err in res:
         assert rc == 0 or (rc == 1 and "another `satexp registry rebuild` is running" in err), res
-    backups = list(rd.glob("registry.sqlite.old-*"))
+    backups = backups_of(rd)
     assert len(backups) == 1 + sum(rc == 0 for rc, _ in res)
-    assert all(len(table(b)) == len(before) for b in backups) and table(reg) == before
+    assert all(len(table(b, immutable=True)) == len(before) for b in backups) and table(reg) == before
 
 
 def _hold_writer(rd: Path, seconds: float) -> None:

@@ -475,7 +475,7 @@ def _verify(tmp: Path, want_runs: set[str], want_sweeps: set[str]) -> None:
     """The new file is a sound registry holding exactly the rows it should."""
     import sqlite3
 
-    con = sqlite3.connect(f"file:{tmp}?mode=ro", uri=True)
+    con = sqlite3.connect(f"file:{tmp}?mode=ro&immutable=1", uri=True)  # no -shm beside it
     try:
         ok = con.execute("PRAGMA integrity_check").fetchone()[0]
         runs = {r[0] for r in con.execute("SELECT run_id FROM runs")}
@@ -551,6 +551,8 @@ def rebuild(runs_dir: Path, wait_s: float = REBUILD_WAIT_S) -> RebuildResult:
         notes: list[str] = []
         for stale in runs_dir.glob(f"{FILENAME}.rebuild-*"):  # left by a killed rebuild (we hold the lock)
             stale.unlink(missing_ok=True)
+            notes.append(f"removed {stale.name}, left by an interrupted rebuild") if not stale.name.endswith(
+                ("-wal", "-shm", "-journal")) else None
         tmp = path.with_name(f"{FILENAME}.rebuild-{stamp}-{os.getpid()}")
         try:
             old_runs, old_sweeps = _old_rows(path, notes)
@@ -560,13 +562,13 @@ def rebuild(runs_dir: Path, wait_s: float = REBUILD_WAIT_S) -> RebuildResult:
             with deferred_interrupts():  # the swap: backup name, then one rename
                 backup = _swap(path, tmp, stamp)
         except KeyboardInterrupt:
-            tmp.unlink(missing_ok=True)
+            _drop(tmp)
             raise
         except (OSError, ValueError, KeyError, TypeError) as e:
-            tmp.unlink(missing_ok=True)
+            _drop(tmp)
             raise StorageError(f"registry rebuild failed ({os_error(tmp, e)}); {path} is untouched") from None
         except StorageError as e:
-            tmp.unlink(missing_ok=True)
+            _drop(tmp)
             raise StorageError(f"registry rebuild failed ({e}); {path} is untouched") from None
         return RebuildResult(len(rows), len(sweeps), backup, notes)
 
@@ -621,6 +623,11 @@ def _collect(runs_dir: Path, old_runs: dict[str, dict[str, Any]], old_sweeps: di
     return list(rows.values()), list(sweeps.values())
 
 
+def _drop(tmp: Path) -> None:
+    for side in ("", "-wal", "-shm", "-journal"):
+        Path(f"{tmp}{side}").unlink(missing_ok=True)
+
+
 def _swap(path: Path, tmp: Path, stamp: str) -> Path | None:
     """Keep the old file under a new name, then rename the new one over it (atomic)."""
     backup: Path | None = None
@@ -638,6 +645,8 @@ def _swap(path: Path, tmp: Path, stamp: str) -> Path | None:
         shm.unlink(missing_ok=True)
     os.replace(tmp, path)
     fsync_dir(path.parent)
+    for side in ("-wal", "-shm"):
+        Path(f"{tmp}{side}").unlink(missing_ok=True)
     return backup
 
 
