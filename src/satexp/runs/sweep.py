@@ -795,10 +795,10 @@ def _run_sweep(plan_: SweepPlan, runs_dir: Path, executor: str, workers: int | N
                                    {"format": "satexp-sweep-batch/1", "sweep_id": plan_.sweep_id,
                                     "rows": [_jsonable_row(r) for r in rows]})
                         reg.insert_rows(rows)
-                    for r in rows:
-                        pending.pop(r["run_id"], None)
-                        res.statuses[r["status"]] = res.statuses.get(r["status"], 0) + 1
-                    res.done += len(rows)
+                        for r in rows:  # counted before a held interrupt is raised: the message matches the rows
+                            pending.pop(r["run_id"], None)
+                            res.statuses[r["status"]] = res.statuses.get(r["status"], 0) + 1
+                        res.done += len(rows)
                     if progress:
                         progress(res.done, len(todo))
                 if broken is None:
