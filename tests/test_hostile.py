@@ -470,8 +470,16 @@ class _Peers:
 def test_a_non_scheduler_peer_is_refused_within_the_timeout(tmp_path: Path) -> None:
     peers = _Peers()
     try:
+        from satexp.errors import SatexpError
+        from satexp.runs.sweep import open_executor
+
         for what, port in peers.ports().items():
             t0 = time.monotonic()
+            if what in ("garbage", "badframe"):  # through the API (the command line is shown by the others)
+                with pytest.raises(SatexpError, match="not a Dask scheduler") as ei:
+                    open_executor(f"dask://127.0.0.1:{port}", 1, connect_timeout=2)
+                assert time.monotonic() - t0 < 4 and "\n" not in str(ei.value)
+                continue
             r = satexp("sweep", "pendulum", "--seeds", "0:2", *SHORT, "--executor", f"dask://127.0.0.1:{port}",
                        "--connect-timeout", "2", "--no-progress", "--runs-dir", str(tmp_path / "runs"))
             took = time.monotonic() - t0
@@ -503,11 +511,19 @@ def test_the_dashboard_port_of_a_local_cluster_is_refused_and_its_scheduler_acce
             ex.close()
 
 
-@pytest.mark.parametrize("listen", ["0.0.0.0.0", "localhost:8786", "tcp://127.0.0.1", "10.255.255.1", "", "::g"])
-def test_a_bad_listen_is_one_line(tmp_path: Path, listen: str) -> None:
-    r = satexp("sweep", "pendulum", "--seeds", "0:2", *SHORT, "--executor", "dask", "--listen", listen,
-               "--no-progress", "--runs-dir", str(tmp_path / "runs"))
-    one_line_error(r, "--listen")
+def test_a_bad_listen_is_one_line(tmp_path: Path) -> None:
+    from satexp.errors import SatexpError
+    from satexp.runs.sweep import listen_address
+
+    for listen in ("localhost:8786", "::g"):  # through the command line: one line, no traceback
+        r = satexp("sweep", "pendulum", "--seeds", "0:2", *SHORT, "--executor", "dask", "--listen", listen,
+                   "--no-progress", "--runs-dir", str(tmp_path / "runs"))
+        one_line_error(r, "--listen")
+    for listen in ("0.0.0.0.0", "tcp://127.0.0.1", "10.255.255.1", "", "[::1", "example.org"):
+        with pytest.raises(SatexpError, match="--listen"):
+            listen_address(listen)
+    assert listen_address("127.0.0.1") == ("127.0.0.1", "127.0.0.1:0")
+    assert listen_address("::1") == listen_address("[::1]") == ("[::1]", None)
 
 
 def _local_metrics(tmp_path: Path) -> dict[str, str]:
@@ -580,8 +596,12 @@ def test_an_orphaned_recorder_is_gone_within_2_s(tmp_path: Path) -> None:
         p.kill()
         p.communicate(timeout=30)
         t0 = time.monotonic()
-        assert wait_for(lambda: gone(recorder), 2.0), f"recorder {recorder} still alive 2 s after its parent's SIGKILL"
-        assert time.monotonic() - t0 < 2.0
+        try:
+            assert wait_for(lambda: gone(recorder), 2.0), f"recorder {recorder} alive 2 s after its parent's SIGKILL"
+            assert time.monotonic() - t0 < 2.0
+        finally:
+            if not gone(recorder):  # leave no orphan behind a failure
+                os.kill(recorder, signal.SIGKILL)
 
 
 def test_a_reused_pid_is_shown_as_crashed(tmp_path: Path) -> None:
