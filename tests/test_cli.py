@@ -149,10 +149,12 @@ def test_view_and_export_are_thin_wrappers(tmp_path: Path, monkeypatch: pytest.M
     from satexp import recording
 
     assert cli.main(["run", "pendulum", "--no-record", *SHORT, *rd(tmp_path)]) == 0
-    calls: list[tuple[Path, bool]] = []
-    monkeypatch.setattr(recording, "view", lambda path, web=False: calls.append((Path(path), web)))
+    calls: list[tuple[Path, bool, str]] = []
+    monkeypatch.setattr(recording, "view",
+                        lambda path, web=False, bind="": calls.append((Path(path), web, bind)))
     assert cli.main(["view", "latest", "--web", *rd(tmp_path)]) == 0
     assert len(calls) == 1 and calls[0][1] is True and calls[0][0].suffix == ".rrd"
+    assert calls[0][2] == "127.0.0.1"  # the viewer listens on loopback unless asked
     assert calls[0][0].is_file()  # written from signals.npz, since the run had --no-record
     capsys.readouterr()
     try:
