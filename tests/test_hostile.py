@@ -188,6 +188,7 @@ def test_rebuild_killed_at_20_random_points_loses_no_row(populated: Path, tmp_pa
             assert len(table(b, immutable=True)) == len(before), b  # every backup is a whole registry
     assert outcomes.get("completed", 0) + outcomes.get("interrupted", 0) + outcomes.get("killed", 0) == 20
     assert outcomes.get("interrupted", 0) + outcomes.get("killed", 0) >= 5, outcomes  # the kills landed
+    print(f"rebuild of {len(before)} rows ({full:.2f} s) killed at 20 random points: {outcomes}, 0 rows lost")
     # a rebuild after all that still works and finds no leftover of the killed ones
     r = satexp("registry", "rebuild", "--runs-dir", str(rd))
     assert r.returncode == 0 and not list(rd.glob("registry.sqlite.rebuild-*")), r
@@ -362,6 +363,7 @@ def test_a_killed_pool_worker_is_replaced_and_the_sweep_completes(tmp_path: Path
     out, err = p.communicate(timeout=60)
     took = time.monotonic() - t_kill
     assert killed and took < 30, (took, out, err)
+    print(f"worker killed: the sweep completed {took:.2f} s after the kill")
     assert p.returncode == 0 and "killed by SIGKILL" in out and "resubmitted" in out, (out, err)
     rows = table(rd / "registry.sqlite")
     assert len(rows) == 120 and {r["status"] for r in rows.values()} == {"ok"}
@@ -379,6 +381,7 @@ def test_workers_killed_again_and_again_stop_the_sweep_as_failed_keeping_what_co
     out, err = p.communicate(timeout=60)
     took = time.monotonic() - t_kill
     assert took < 30, (took, out, err)
+    print(f"{len(killed)} workers killed: exit {p.returncode} {took:.2f} s after the first kill")
     sw = sweep_row(rd)
     rows = table(rd / "registry.sqlite")
     if p.returncode == 0:  # the sweep outran the kills: then it is complete and whole
@@ -485,6 +488,7 @@ def test_a_non_scheduler_peer_is_refused_within_the_timeout(tmp_path: Path) -> N
             took = time.monotonic() - t0
             one_line_error(r, f"127.0.0.1:{port}")
             assert took < 2 + 2 + 3, (what, took)  # timeout + 2 s (+ the interpreter's start-up)
+            print(f"peer {what}: refused in {took:.2f} s (whole process, timeout 2 s)")
             assert ("no Dask handshake within 2 s" if what in ("http", "silent") else "not a Dask scheduler") \
                 in r.stderr, (what, r.stderr)
             assert "MemoryError" not in r.stderr and "struct" not in r.stderr
@@ -599,6 +603,7 @@ def test_an_orphaned_recorder_is_gone_within_2_s(tmp_path: Path) -> None:
         try:
             assert wait_for(lambda: gone(recorder), 2.0), f"recorder {recorder} alive 2 s after its parent's SIGKILL"
             assert time.monotonic() - t0 < 2.0
+            print(f"orphaned recorder gone {time.monotonic() - t0:.3f} s after the parent's SIGKILL")
         finally:
             if not gone(recorder):  # leave no orphan behind a failure
                 os.kill(recorder, signal.SIGKILL)

@@ -551,8 +551,8 @@ def rebuild(runs_dir: Path, wait_s: float = REBUILD_WAIT_S) -> RebuildResult:
         notes: list[str] = []
         for stale in runs_dir.glob(f"{FILENAME}.rebuild-*"):  # left by a killed rebuild (we hold the lock)
             stale.unlink(missing_ok=True)
-            notes.append(f"removed {stale.name}, left by an interrupted rebuild") if not stale.name.endswith(
-                ("-wal", "-shm", "-journal")) else None
+            if not stale.name.endswith(("-wal", "-shm", "-journal")):
+                notes.append(f"removed {stale.name}, left by an interrupted rebuild")
         tmp = path.with_name(f"{FILENAME}.rebuild-{stamp}-{os.getpid()}")
         try:
             old_runs, old_sweeps = _old_rows(path, notes)
