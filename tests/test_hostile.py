@@ -213,6 +213,35 @@ def test_rebuild_over_corrupt_batch_files_loses_no_row(populated: Path, tmp_path
     assert r.returncode == 1 and all(b.name in r.stdout for b in batches[:3]), r
 
 
+@pytest.mark.parametrize("stage", ["_build", "_verify", "_swap"])
+def test_a_rebuild_that_fails_leaves_the_old_registry_untouched(populated: Path, tmp_path: Path,
+                                                                 monkeypatch: pytest.MonkeyPatch, stage: str) -> None:
+    from satexp.errors import StorageError
+    from satexp.runs import repair
+
+    rd = fresh_copy(populated, tmp_path / "runs")
+    reg = rd / "registry.sqlite"
+    before = table(reg)
+    real = getattr(repair, stage)
+
+    def fail(*a: Any, **k: Any) -> Any:
+        if stage == "_swap":  # fail at the rename itself, after the backup name was made
+            monkeypatch.setattr(repair.os, "replace", lambda *x: (_ for _ in ()).throw(OSError(28, "No space")))
+            return real(*a, **k)
+        raise OSError(28, "No space left on device")
+
+    monkeypatch.setattr(repair, stage, fail)
+    with pytest.raises(StorageError) as ei:
+        repair.rebuild(rd)
+    msg = str(ei.value)
+    assert "untouched" in msg and "ENOSPC" in msg and "\n" not in msg, msg
+    monkeypatch.undo()
+    assert table(reg) == before  # the old registry is untouched
+    assert not list(rd.glob("registry.sqlite.rebuild-*"))  # the partial new file is removed
+    for b in backups_of(rd):  # a backup made before the failure is a whole registry, named in the message
+        assert str(b) in msg and len(table(b, immutable=True)) == len(before)
+
+
 def test_two_rebuilds_at_once_and_a_writer(populated: Path, tmp_path: Path) -> None:
     import fcntl
 
@@ -476,7 +505,11 @@ def test_a_non_scheduler_peer_is_refused_within_the_timeout(tmp_path: Path) -> N
         from satexp.errors import SatexpError
         from satexp.runs.sweep import open_executor
 
-        for what, port in peers.ports().items():
+        ports = peers.ports()
+        order = ["huge", "garbage", "badframe", "http", "silent"]  # "huge" is refused at once: the baseline
+        baseline = 0.0
+        for what in order:
+            port = ports[what]
             t0 = time.monotonic()
             if what in ("garbage", "badframe"):  # through the API (the command line is shown by the others)
                 with pytest.raises(SatexpError, match="not a Dask scheduler") as ei:
@@ -487,8 +520,11 @@ def test_a_non_scheduler_peer_is_refused_within_the_timeout(tmp_path: Path) -> N
                        "--connect-timeout", "2", "--no-progress", "--runs-dir", str(tmp_path / "runs"))
             took = time.monotonic() - t0
             one_line_error(r, f"127.0.0.1:{port}")
-            assert took < 2 + 2 + 3, (what, took)  # timeout + 2 s (+ the interpreter's start-up)
-            print(f"peer {what}: refused in {took:.2f} s (whole process, timeout 2 s)")
+            if what == "huge":
+                baseline = took  # start-up, spec and plan: the same work up to the connection
+            assert took - baseline < 2 + 2, (what, took, baseline)  # the timeout + 2 s
+            print(f"peer {what}: refused in {took:.2f} s whole process, {took - baseline:.2f} s beyond a "
+                  "peer refused at once (timeout 2 s)")
             assert ("no Dask handshake within 2 s" if what in ("http", "silent") else "not a Dask scheduler") \
                 in r.stderr, (what, r.stderr)
             assert "MemoryError" not in r.stderr and "struct" not in r.stderr

@@ -245,6 +245,7 @@ class Registry:
         self.runs_dir = Path(runs_dir)
         self.path = self.runs_dir / FILENAME
         self.bad_rows: list[str] = []  # one line per row a read skipped (unparseable JSON, bad PID)
+        self.bad_ids: set[str] = set()  # their run ids
 
     def _rebuild_hint(self) -> str:
         return f"run `satexp registry rebuild --runs-dir {self.runs_dir}`"
@@ -355,9 +356,13 @@ class Registry:
         Yields
         ------
         sqlite3.Connection
-        """
-        import os
 
+        Notes
+        -----
+        A write holds the runs directory's shared writer lock
+        (:func:`~satexp.runs.durable.writer_lock`), so it never lands in a
+        registry that ``registry rebuild`` is about to replace.
+        """
         if write:
             with writer_lock(self.runs_dir):
                 with self._connect(True) as con:
@@ -549,6 +554,7 @@ class Registry:
                 r["metrics"] = _metrics_of(r)
             except (ValueError, TypeError, AttributeError) as e:
                 self.bad_rows.append(f"registry row {r.get('run_id')!r} is unreadable ({_why(e)}); skipped")
+                self.bad_ids.add(str(r.get("run_id")))
                 continue
             good.append(r)
         return good
@@ -625,6 +631,7 @@ class Registry:
             except (ValueError, TypeError, AttributeError) as e:
                 self.bad_rows.append(f"registry row {r.get('run_id')!r} is unreadable ({_why(e)}); skipped; "
                                      f"{self._rebuild_hint()} to restore it from its folder")
+                self.bad_ids.add(str(r.get("run_id")))
                 continue
             good.append(r)
         return good

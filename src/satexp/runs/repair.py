@@ -252,7 +252,7 @@ def check(runs_dir: Path) -> CheckReport:
     else:
         return rep
     rep.problems += reg.bad_rows
-    bad_ids = {b.split("'")[1] for b in reg.bad_rows if b.count("'") >= 2}
+    bad_ids = set(reg.bad_ids)
     rep.n_rows = len(rows) + len(bad_ids)
     active = writers_active(runs_dir)
     now = time.time()
@@ -554,6 +554,10 @@ def rebuild(runs_dir: Path, wait_s: float = REBUILD_WAIT_S) -> RebuildResult:
             if not stale.name.endswith(("-wal", "-shm", "-journal")):
                 notes.append(f"removed {stale.name}, left by an interrupted rebuild")
         tmp = path.with_name(f"{FILENAME}.rebuild-{stamp}-{os.getpid()}")
+        backup: Path | None = None
+        swapped = False
+        rows: list[dict[str, Any]] = []
+        sweeps: list[dict[str, Any]] = []
         try:
             old_runs, old_sweeps = _old_rows(path, notes)
             rows, sweeps = _collect(runs_dir, old_runs, old_sweeps, notes)
@@ -561,7 +565,11 @@ def rebuild(runs_dir: Path, wait_s: float = REBUILD_WAIT_S) -> RebuildResult:
             _verify(tmp, {r["run_id"] for r in rows}, {s["sweep_id"] for s in sweeps})
             with deferred_interrupts():  # the swap: backup name, then one rename
                 backup = _swap(path, tmp, stamp)
+                swapped = True
         except KeyboardInterrupt:
+            if swapped:  # held during the swap and delivered after it: the rebuild is complete
+                notes.append("interrupted just after the swap: the new registry is in place")
+                return RebuildResult(len(rows), len(sweeps), backup, notes)
             _drop(tmp)
             raise
         except (OSError, ValueError, KeyError, TypeError) as e:
@@ -643,7 +651,11 @@ def _swap(path: Path, tmp: Path, stamp: str) -> Path | None:
         fsync_dir(path.parent)
         wal.unlink(missing_ok=True)  # it belongs to the old file (kept above)
         shm.unlink(missing_ok=True)
-    os.replace(tmp, path)
+    try:
+        os.replace(tmp, path)
+    except OSError as e:
+        kept = f"; a copy of it is also at {backup}" if backup else ""
+        raise StorageError(f"renaming {tmp.name} over {path.name}: {os_error(path, e)}{kept}") from None
     fsync_dir(path.parent)
     for side in ("-wal", "-shm"):
         Path(f"{tmp}{side}").unlink(missing_ok=True)

@@ -355,9 +355,9 @@ class LocalPool:
         if abort:
             self.abort()
             return
-        pool, self.pool = self.pool, None
-        if pool is not None:
-            pool.shutdown(wait=True, cancel_futures=True)
+        if self.pool is not None:  # kept until done: an interrupt here can still abort it
+            self.pool.shutdown(wait=True, cancel_futures=True)
+            self.pool = None
 
 
 MAX_POOL_RESTARTS = 2  # a sweep whose workers keep dying stops as failed, keeping what completed
@@ -822,14 +822,21 @@ def _run_sweep(plan_: SweepPlan, runs_dir: Path, executor: str, workers: int | N
         status, message = "failed", f"{type(e).__name__}: {e}"
         raise
     finally:
-        if ex is not None:  # never with SIGINT/SIGTERM held: an abort does not block
-            ex.cancel(futs)
-            ex.close(abort=aborting)
-        res.status = status
-        res.wall_s = time.perf_counter() - t0
-        with deferred_interrupts():
-            reg.upsert_sweep(plan_.sweep_id, plan_.definition["experiment"], plan_.def_hash, sweep_doc,
-                             plan_.n_runs, status, sweep_doc["created"], message, envinfo.now_iso())
+        try:
+            if ex is not None:  # never with SIGINT/SIGTERM held: an abort does not block
+                ex.cancel(futs)
+                try:
+                    ex.close(abort=aborting)
+                except KeyboardInterrupt:  # during the idle workers' shutdown, every run written
+                    ex.close(abort=True)
+                    if aborting:
+                        raise
+        finally:  # the sweep's row is right whatever happened above
+            res.status = status
+            res.wall_s = time.perf_counter() - t0
+            with deferred_interrupts():
+                reg.upsert_sweep(plan_.sweep_id, plan_.definition["experiment"], plan_.def_hash, sweep_doc,
+                                 plan_.n_runs, status, sweep_doc["created"], message, envinfo.now_iso())
     if record == "summary":
         from .report import write_summary_rrd
 
