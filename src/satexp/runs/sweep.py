@@ -802,7 +802,9 @@ def _run_sweep(plan_: SweepPlan, runs_dir: Path, executor: str, workers: int | N
                     if progress:
                         progress(res.done, len(todo))
                 if broken is None:
-                    continue
+                    if pending:  # pragma: no cover - every batch returns all its runs
+                        raise PoolBroken(f"{len(pending)} runs were not returned by their batches")
+                    break
                 lp = ex.pool
                 why = lp.dead() if lp is not None else str(broken)
                 if lp is None or lp.restarts >= MAX_POOL_RESTARTS:
