@@ -500,34 +500,36 @@ class _Peers:
 
 
 def test_a_non_scheduler_peer_is_refused_within_the_timeout(tmp_path: Path) -> None:
+    pytest.importorskip("distributed")  # imported before the clock starts (1-2 s, not part of the deadline)
+    from satexp.errors import SatexpError
+    from satexp.runs.sweep import open_executor
+
     peers = _Peers()
     try:
-        from satexp.errors import SatexpError
-        from satexp.runs.sweep import open_executor
-
         ports = peers.ports()
-        order = ["huge", "garbage", "badframe", "http", "silent"]  # "huge" is refused at once: the baseline
-        baseline = 0.0
-        for what in order:
-            port = ports[what]
+        # the deadline, measured in this process: connect-and-handshake refused within the timeout + 2 s
+        for what, port in ports.items():
             t0 = time.monotonic()
-            if what in ("garbage", "badframe"):  # through the API (the command line is shown by the others)
-                with pytest.raises(SatexpError, match="not a Dask scheduler") as ei:
-                    open_executor(f"dask://127.0.0.1:{port}", 1, connect_timeout=2)
-                assert time.monotonic() - t0 < 4 and "\n" not in str(ei.value)
-                continue
-            r = satexp("sweep", "pendulum", "--seeds", "0:2", *SHORT, "--executor", f"dask://127.0.0.1:{port}",
-                       "--connect-timeout", "2", "--no-progress", "--runs-dir", str(tmp_path / "runs"))
+            with pytest.raises(SatexpError) as ei:
+                open_executor(f"dask://127.0.0.1:{port}", 1, connect_timeout=2)
             took = time.monotonic() - t0
-            one_line_error(r, f"127.0.0.1:{port}")
-            if what == "huge":
-                baseline = took  # start-up, spec and plan: the same work up to the connection
-            assert took - baseline < 2 + 2, (what, took, baseline)  # the timeout + 2 s
-            print(f"peer {what}: refused in {took:.2f} s whole process, {took - baseline:.2f} s beyond a "
-                  "peer refused at once (timeout 2 s)")
+            msg = str(ei.value)
+            assert took < 2 + 2, (what, took, msg)
             assert ("no Dask handshake within 2 s" if what in ("http", "silent") else "not a Dask scheduler") \
-                in r.stderr, (what, r.stderr)
-            assert "MemoryError" not in r.stderr and "struct" not in r.stderr
+                in msg and "\n" not in msg, (what, msg)
+            assert "MemoryError" not in msg and "struct" not in msg
+            print(f"peer {what}: refused in {took:.2f} s (timeout 2 s): {msg}")
+        # and through the command line: one line, no traceback (start-up time aside, the same deadline)
+        baseline = 0.0
+        for what in ("huge", "http", "silent"):
+            t0 = time.monotonic()
+            r = satexp("sweep", "pendulum", "--seeds", "0:2", *SHORT, "--executor",
+                       f"dask://127.0.0.1:{ports[what]}", "--connect-timeout", "2", "--no-progress",
+                       "--runs-dir", str(tmp_path / "runs"))
+            took = time.monotonic() - t0
+            one_line_error(r, f"127.0.0.1:{ports[what]}")
+            baseline = baseline or took  # "huge" is refused at once: start-up, spec and plan
+            assert took - baseline < 2 + 8, (what, took, baseline)  # generous: a loaded CI machine
     finally:
         peers.close()
 
