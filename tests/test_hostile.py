@@ -280,6 +280,31 @@ def test_two_rebuilds_at_once_and_a_writer(populated: Path, tmp_path: Path) -> N
     assert all(len(table(b, immutable=True)) == len(before) for b in backups) and table(reg) == before
 
 
+def test_readers_during_rebuilds_and_a_run_started_during_one(populated: Path, tmp_path: Path) -> None:
+    from satexp.runs.durable import exclusive_lock
+
+    rd = fresh_copy(populated, tmp_path / "runs")
+    reg = rd / "registry.sqlite"
+    n = len(table(reg))
+    # readers never see a missing, empty or "damaged" registry while rebuilds swap it
+    rebuilds = [satexp_proc("registry", "rebuild", "--wait", "30", "--runs-dir", str(rd)) for _ in range(2)]
+    reads = 0
+    while any(p.poll() is None for p in rebuilds) or reads < 2:
+        r = satexp("runs", "--runs-dir", str(rd), "--limit", "5")
+        assert r.returncode == 0 and "damaged" not in r.stdout + r.stderr and "no runs" not in r.stdout, r
+        reads += 1
+    assert [p.wait() for p in rebuilds] in ([0, 0], [0, 1], [1, 0])
+    assert len(table(reg)) == n
+    # a run started while a rebuild holds the directory waits for it, then lands in the new registry
+    with exclusive_lock(rd, wait_s=5):
+        p = satexp_proc("run", "pendulum", "--no-record", *SHORT, "--runs-dir", str(rd))
+        time.sleep(3.0)
+        assert p.poll() is None and len(table(reg)) == n  # waiting, nothing written
+    out, err = p.communicate(timeout=120)
+    assert p.returncode == 0, err
+    assert len(table(reg)) == n + 1
+
+
 def _hold_writer(rd: Path, seconds: float) -> None:
     from satexp.runs.durable import writer_lock
 
