@@ -256,9 +256,10 @@ def _run(args: argparse.Namespace, recorder: Any) -> int:
 
 
 def _registry(args: argparse.Namespace) -> Any:
-    from .runs.registry import FILENAME, Registry
+    from .runs.registry import FILENAME, Registry, check_runs_dir
 
     runs_dir = Path(args.runs_dir)
+    check_runs_dir(runs_dir)  # a symbolic link loop: one line
     if runs_dir.exists() and not runs_dir.is_dir():
         raise SatexpError(f"--runs-dir {runs_dir}: not a directory")
     reg = Registry(runs_dir)
@@ -323,6 +324,8 @@ def cmd_runs(args: argparse.Namespace) -> int:
                   f"[{style}]{_e(status)}[/{style}]" if style else _e(status),
                   (r["started"] or "")[:19].replace("T", " "), _fmt(r["wall_s"]), *[_e(c) for c in cells])
     _console().print(t)
+    for line in reg.bad_rows:  # a bad row is named; the rest are listed above
+        print(f"satexp: warning: {line}", file=sys.stderr)
     return EXIT_OK
 
 
@@ -439,7 +442,13 @@ def cmd_show(args: argparse.Namespace) -> int:
             for title in figs:
                 con.print(f"  view: {_e(title)}")
     else:
-        con.print("no recording (run with --no-record); `satexp view` writes one from signals.npz")
+        from .runs.repair import recording_state
+
+        state, why = recording_state(d)
+        if state == "missing":
+            con.print(_e(f"recording missing: {why}; `satexp view` rewrites it from signals.npz"))
+        else:
+            con.print("no recording (run with --no-record); `satexp view` writes one from signals.npz")
     return EXIT_OK
 
 
@@ -616,7 +625,7 @@ def cmd_view(args: argparse.Namespace) -> int:
     from .recording import view
 
     try:
-        view(rrd, web=args.web)
+        view(rrd, web=args.web, bind=args.bind)
     except ValueError as e:  # RecordingError
         raise SatexpError(str(e)) from None
     return EXIT_OK
@@ -641,8 +650,10 @@ def cmd_export(args: argparse.Namespace) -> int:
 def cmd_registry(args: argparse.Namespace) -> int:
     """``satexp registry check|rebuild``: the registry against the run folders."""
     from .runs import repair
+    from .runs.registry import check_runs_dir
 
     runs_dir = Path(args.runs_dir)
+    check_runs_dir(runs_dir)
     if runs_dir.exists() and not runs_dir.is_dir():
         raise SatexpError(f"--runs-dir {runs_dir}: not a directory")
     if args.action == "check":
@@ -655,11 +666,21 @@ def cmd_registry(args: argparse.Namespace) -> int:
         for line in rep.problems:
             print(f"  {line}")
         print(f"registry {runs_dir}: {rep.n_rows} rows, {rep.n_folders} run folders, "
-              + ("consistent" if rep.ok else f"{len(rep.problems)} problems"))
+              + ("consistent" if rep.ok else f"{len(rep.problems)} problems")
+              + (f", {rep.in_flight} runs in flight (a run or sweep is writing)" if rep.in_flight else ""))
         return EXIT_OK if rep.ok else EXIT_FAILED
-    n, nsw, old = repair.rebuild(runs_dir)
-    print(f"rebuilt {runs_dir / 'registry.sqlite'}: {n} runs, {nsw} sweeps"
-          + (f" (previous file kept as {old})" if old else ""))
+    reg_path = runs_dir / "registry.sqlite"
+    try:
+        res = repair.rebuild(runs_dir, wait_s=args.wait)
+    except KeyboardInterrupt:
+        print(f"satexp: registry rebuild interrupted: {reg_path} is untouched"
+              f"{'' if reg_path.exists() else ' (there was none)'}; the partial new file was removed; "
+              "run the rebuild again", file=sys.stderr)
+        return EXIT_INTERRUPTED
+    for line in res.notes:
+        print(f"  {line}")
+    print(f"rebuilt {reg_path}: {res.n_runs} runs, {res.n_sweeps} sweeps"
+          + (f" (previous file kept as {res.backup})" if res.backup else ""))
     return EXIT_OK
 
 
@@ -736,12 +757,15 @@ def cmd_sweep(args: argparse.Namespace) -> int:
         tls = (args.tls_ca, args.tls_cert, args.tls_key)
     if args.workers is not None and args.workers < 1:
         raise SatexpError(f"--workers {args.workers}: expected >= 1")
+    ct = args.connect_timeout
+    if ct is not None and not (0 < ct < 1e6):
+        raise SatexpError(f"--connect-timeout {ct}: expected seconds > 0")
     bar = _SweepProgress(f"sweep {pl.sweep_id}", not args.no_progress)
     print(f"sweep {pl.sweep_id}: {pl.n_runs} runs ({len(pl.points)} grid points x {len(seeds)} seeds x "
           f"{len(pl.cases)} cases), executor {args.executor}")
     try:
         res = run_sweep(pl, runs_dir, args.executor, args.workers, args.record, args.listen, tls,
-                        argv=["satexp", *args.argv], progress=bar)
+                        argv=["satexp", *args.argv], progress=bar, connect_timeout=args.connect_timeout)
     except KeyboardInterrupt:
         bar.close()
         print(f"sweep {pl.sweep_id}: INTERRUPTED; resume with `satexp sweep --resume {pl.sweep_id} "
@@ -749,6 +773,8 @@ def cmd_sweep(args: argparse.Namespace) -> int:
         return EXIT_INTERRUPTED
     finally:
         bar.close()
+    for note in res.notes:  # a killed pool worker, its runs resubmitted
+        print(f"  {note}")
     counts = ", ".join(f"{v} {k}" for k, v in sorted(res.statuses.items())) or "nothing to do"
     rate = res.done / res.wall_s if res.wall_s > 0 else 0.0
     print(f"sweep {pl.sweep_id}: {res.done} runs done ({counts}), {res.skipped} already finished, "
@@ -916,6 +942,8 @@ def build_parser() -> argparse.ArgumentParser:
     p.add_argument("runs", nargs="+", metavar="RUN", help="run id, unique prefix, 'latest', or a run directory")
     p.add_argument("--web", action="store_true", help="web viewer in the browser instead of the native one")
     p.add_argument("--save", metavar="FILE", help="write the recording to FILE and do not open a viewer")
+    p.add_argument("--bind", default="127.0.0.1", metavar="ADDR",
+                   help="address the viewer's servers listen on (default 127.0.0.1: this machine only)")
     _runs_dir_arg(p)
     p.set_defaults(func=cmd_view)
 
@@ -940,9 +968,12 @@ def build_parser() -> argparse.ArgumentParser:
     p = sub.add_parser("registry", help="check the registry against the run folders, or rebuild it",
                        formatter_class=fmt,
                        epilog="examples:\n  satexp registry check\n  satexp registry rebuild --runs-dir runs\n\n"
-                              "rebuild recreates registry.sqlite from the run and sweep folders; the old file "
-                              "is kept as registry.sqlite.old-<stamp>.")
+                              "rebuild recreates registry.sqlite from the run and sweep folders and the old "
+                              "registry's readable rows, beside it, and swaps it in atomically once checked; the "
+                              "old file is kept as registry.sqlite.old-<stamp>-<pid> (docs/runs.md).")
     p.add_argument("action", choices=("check", "rebuild"))
+    p.add_argument("--wait", type=float, default=10.0, metavar="SECONDS",
+                   help="rebuild: how long to wait for runs and sweeps writing the directory (default 10)")
     _runs_dir_arg(p)
     p.set_defaults(func=cmd_registry)
 
@@ -975,6 +1006,8 @@ def build_parser() -> argparse.ArgumentParser:
                    help="none: metrics only (default); summary: also a .rrd of the distributions and the e1 "
                         "envelope; all: a full run folder per run")
     p.add_argument("--resume", metavar="SWEEP_ID", help="resume this sweep (its definition is stored)")
+    p.add_argument("--connect-timeout", type=float, default=None, metavar="SECONDS",
+                   help="deadline to connect to a Dask scheduler and complete its handshake (default 10)")
     p.add_argument("--listen", default="127.0.0.1", metavar="ADDR",
                    help="interface of a LocalCluster and its dashboard (default 127.0.0.1)")
     p.add_argument("--tls-ca", metavar="FILE", help="CA certificate (tls:// clusters)")

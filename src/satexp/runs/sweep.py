@@ -185,21 +185,16 @@ def _worker_init() -> None:
     """Pool workers leave SIGINT to the parent (which cancels and records), and exit when it dies.
 
     A forked worker holds the pool's pipes itself, so it would never see
-    them close after a SIGKILL of the parent; a watchdog thread checks the
-    parent PID instead.
+    them close after a SIGKILL of the parent: ``PR_SET_PDEATHSIG`` and a
+    watchdog thread (:func:`satexp.runs.recorder.die_with_parent`) end it.
     """
     import signal
-    import threading
+
+    from .recorder import die_with_parent
 
     signal.signal(signal.SIGINT, signal.SIG_IGN)
-    parent = os.getppid()
-
-    def watch() -> None:
-        while os.getppid() == parent:
-            time.sleep(0.2)
-        os._exit(1)
-
-    threading.Thread(target=watch, daemon=True, name="satexp-parent-watch").start()
+    signal.signal(signal.SIGTERM, signal.SIG_DFL)  # not the parent's "raise Terminated" handler
+    die_with_parent(os.getppid())
 
 
 def run_batch(items: list[tuple[str, int, str, Params, str]], record: str) -> list[dict[str, Any]]:
@@ -256,13 +251,121 @@ class Executor:
     submit: Callable[..., Any]
     as_completed: Callable[[list[Any]], Iterator[Any]]
     cancel: Callable[[list[Any]], None]
-    close: Callable[[], None]
+    close: Callable[..., None]
     workers: int
     address: str = ""
+    pool: Any = None  # the LocalPool of ``local``
+
+
+class LocalPool:
+    """A :class:`concurrent.futures.ProcessPoolExecutor` that can be torn down without blocking.
+
+    A pool whose worker was killed (the out-of-memory killer, a SIGKILL) is
+    *broken*: its futures fail with ``BrokenProcessPool``.  Its manager
+    thread may then wait for ever on the call-queue feeder, blocked writing
+    to a pipe no worker reads.  :meth:`abort` kills the workers, drains that
+    pipe so the threads can finish, and returns at once; :meth:`restart`
+    does that and opens a fresh pool.
+    """
+
+    def __init__(self, n: int) -> None:
+        self.n = n
+        self.pool: Any = None
+        self.procs: dict[int, Any] = {}
+        self.restarts = 0
+        self._open()
+
+    def _open(self) -> None:
+        import concurrent.futures as cf
+        import multiprocessing as mp
+
+        self.pool = cf.ProcessPoolExecutor(max_workers=self.n, mp_context=mp.get_context("fork"),
+                                           initializer=_worker_init)
+        self.procs = {}
+
+    def submit(self, fn: Callable[..., Any], *a: Any) -> Any:
+        """Submit to the current pool (and note its worker processes, to name a dead one later)."""
+        f = self.pool.submit(fn, *a)
+        self.procs.update(getattr(self.pool, "_processes", None) or {})
+        return f
+
+    def dead(self) -> str:
+        """The workers that died, as one phrase (``worker PID 12 killed by SIGKILL``)."""
+        import signal as _signal
+
+        out = []
+        for pid, p in list(self.procs.items()):
+            code = p.exitcode
+            if code is None or code == 0:
+                continue
+            if code < 0:
+                try:
+                    name = _signal.Signals(-code).name
+                except ValueError:
+                    name = f"signal {-code}"
+                hint = " (the out-of-memory killer?)" if -code == _signal.SIGKILL else ""
+                out.append(f"worker PID {pid} killed by {name}{hint}")
+            else:
+                out.append(f"worker PID {pid} exited with status {code}")
+        return "; ".join(out) or "a worker process died"
+
+    def abort(self) -> None:
+        """Kill the workers and drop the pool without waiting on it (safe on a broken pool)."""
+        pool, self.pool = self.pool, None
+        if pool is None:
+            return
+        import threading
+
+        procs = dict(self.procs)
+        procs.update(getattr(pool, "_processes", None) or {})
+        for p in procs.values():
+            try:
+                p.kill()
+            except (OSError, ValueError, AttributeError):
+                pass
+        q = getattr(pool, "_call_queue", None)
+        reader = getattr(q, "_reader", None)
+        if reader is not None:  # unblock the feeder thread, which writes to a pipe no worker reads any more
+
+            def drain() -> None:
+                try:
+                    while reader.poll(5.0):
+                        reader.recv_bytes()
+                except (OSError, EOFError, ValueError):
+                    pass
+
+            threading.Thread(target=drain, daemon=True, name="satexp-pool-drain").start()
+        try:
+            pool.shutdown(wait=False, cancel_futures=True)
+        except Exception:  # noqa: BLE001 - a broken pool may fail in its own bookkeeping
+            pass
+        for p in procs.values():
+            try:
+                p.join(timeout=2.0)
+            except (OSError, ValueError, AttributeError, AssertionError):
+                pass
+
+    def restart(self) -> None:
+        """Abort this pool and open a fresh one."""
+        self.abort()
+        self.restarts += 1
+        self._open()
+
+    def close(self, abort: bool = False) -> None:
+        """Shut the pool down: at once (``abort``: killing the workers), else waiting for idle workers."""
+        if abort:
+            self.abort()
+            return
+        if self.pool is not None:  # kept until done: an interrupt here can still abort it
+            self.pool.shutdown(wait=True, cancel_futures=True)
+            self.pool = None
+
+
+MAX_POOL_RESTARTS = 2  # a sweep whose workers keep dying stops as failed, keeping what completed
 
 
 def open_executor(spec: str, workers: int | None, listen: str = "127.0.0.1",
-                  tls: tuple[str, str, str] | None = None) -> Executor:
+                  tls: tuple[str, str, str] | None = None, connect_timeout: float | None = None) -> Executor:
     """``local`` (a process pool), ``dask`` (a LocalCluster) or ``dask://HOST:PORT`` / ``tls://HOST:PORT``.
 
     Parameters
@@ -274,6 +377,9 @@ def open_executor(spec: str, workers: int | None, listen: str = "127.0.0.1",
         Interface a LocalCluster (and its dashboard) listens on.
     tls : (ca, cert, key), optional
         Files for :class:`distributed.security.Security` (``tls://`` addresses, or a TLS LocalCluster).
+    connect_timeout : float, optional
+        Deadline of connect-and-handshake with a scheduler (default
+        :data:`CONNECT_TIMEOUT_S`), whatever the peer does (:func:`probe_scheduler`).
 
     Raises
     ------
@@ -284,16 +390,14 @@ def open_executor(spec: str, workers: int | None, listen: str = "127.0.0.1",
         raise SatexpError(f"--workers {workers}: expected >= 1")
     if spec == "local":
         import concurrent.futures as cf
-        import multiprocessing as mp
 
-        pool = cf.ProcessPoolExecutor(max_workers=n, mp_context=mp.get_context("fork"), initializer=_worker_init)
+        lp = LocalPool(n)
 
         def cancel(fs: list[Any]) -> None:
             for f in fs:
                 f.cancel()
 
-        return Executor("local", pool.submit, cf.as_completed, cancel,
-                        lambda: pool.shutdown(wait=True, cancel_futures=True), n)
+        return Executor("local", lp.submit, cf.as_completed, cancel, lp.close, n, pool=lp)
     if spec == "dask" or spec.startswith(("dask://", "tcp://", "tls://")):
         try:
             import distributed
@@ -312,6 +416,7 @@ def open_executor(spec: str, workers: int | None, listen: str = "127.0.0.1",
         elif spec.startswith("tls://"):
             raise SatexpError(f"--executor {spec}: a tls:// scheduler needs --tls-ca, --tls-cert and --tls-key")
         cluster = None
+        host, dashboard = listen_address(listen) if spec == "dask" else ("", None)
         try:
             if spec == "dask":
                 proto = "tls://" if security else "tcp://"
@@ -324,27 +429,208 @@ def open_executor(spec: str, workers: int | None, listen: str = "127.0.0.1",
                        if k != "MALLOC_TRIM_THRESHOLD_"}
                 dask.config.set({"distributed.nanny.pre-spawn-environ": env})
                 cluster = distributed.LocalCluster(n_workers=n, threads_per_worker=1, processes=True,
-                                                   host=listen, protocol=proto, security=security,
-                                                   dashboard_address=f"{listen}:0", silence_logs=50)
-                client = distributed.Client(cluster, security=security)
+                                                   host=host, protocol=proto, security=security,
+                                                   dashboard_address=dashboard, silence_logs=50)
+                client = distributed.Client(cluster, security=security, timeout=f"{CONNECT_TIMEOUT_S}s")
             else:
                 addr = "tcp://" + spec[len("dask://"):] if spec.startswith("dask://") else spec
-                client = distributed.Client(addr, security=security, timeout="10s")
-        except (OSError, TimeoutError, ValueError) as e:
+                deadline = CONNECT_TIMEOUT_S if connect_timeout is None else connect_timeout
+                probe_scheduler(addr, deadline, security, what=f"--executor {spec}")
+                client = _client_with_deadline(distributed, addr, security, deadline, spec)
+        except SatexpError:
             if cluster is not None:
                 cluster.close()
-            raise SatexpError(f"--executor {spec}: cannot start or reach the Dask cluster ({type(e).__name__}: "
-                              f"{str(e).splitlines()[0] if str(e) else ''})") from None
+            raise
+        except Exception as e:  # noqa: BLE001 - distributed raises many kinds; the user gets one line
+            if cluster is not None:
+                try:
+                    cluster.close(timeout=5)
+                except Exception:  # noqa: BLE001
+                    pass
+            raise SatexpError(f"--executor {spec}: cannot start or reach the Dask cluster ({_one_line(e)})") from None
         nw = len(client.scheduler_info().get("workers", {})) or n
 
-        def close() -> None:
-            client.close()
+        def close(abort: bool = False) -> None:
+            client.close(timeout=5 if abort else 30)
             if cluster is not None:
-                cluster.close()
+                cluster.close(timeout=5 if abort else 30)
 
         return Executor("dask", lambda fn, *a: client.submit(fn, *a, pure=False), distributed.as_completed,
                         client.cancel, close, nw, client.scheduler.address)
     raise SatexpError(f"--executor {spec!r}: expected local, dask, dask://HOST:PORT or tls://HOST:PORT")
+
+
+CONNECT_TIMEOUT_S = 10.0  # connect and handshake with a Dask scheduler, whatever the peer does
+
+
+def _one_line(e: BaseException) -> str:
+    """The innermost cause of an exception, as ``Type: first line``."""
+    while e.__cause__ is not None and e.__cause__ is not e:
+        e = e.__cause__
+    text = str(e).strip().splitlines()
+    return f"{type(e).__name__}: {text[0]}" if text else type(e).__name__
+
+
+def listen_address(listen: str) -> tuple[str, str | None]:
+    """The host for a LocalCluster (``[::1]`` for IPv6) and its dashboard address, from ``--listen``.
+
+    IPv4 and ``localhost``: the dashboard listens on the same address (port
+    chosen by the system).  IPv6: distributed cannot parse a bracketed
+    dashboard address, so it takes its default port on the same host.
+
+    Raises
+    ------
+    SatexpError
+        Not an IP address or ``localhost``, or not an address of this machine.
+    """
+    import ipaddress
+    import socket
+
+    h = listen.strip()
+    bare = h[1:-1] if h.startswith("[") and h.endswith("]") else h
+    if bare == "localhost":
+        bare = "127.0.0.1"
+    try:
+        ip = ipaddress.ip_address(bare)
+    except ValueError:
+        raise SatexpError(f"--listen {listen!r}: expected an IP address of this machine, e.g. 127.0.0.1 or ::1 "
+                          "(no port, no scheme)") from None
+    fam = socket.AF_INET6 if ip.version == 6 else socket.AF_INET
+    try:
+        with socket.socket(fam, socket.SOCK_STREAM) as sk:
+            sk.bind((str(ip), 0))
+    except OSError as e:
+        raise SatexpError(f"--listen {listen!r}: cannot listen there ({e.strerror or e}); use an address of "
+                          "this machine, e.g. 127.0.0.1") from None
+    if ip.version == 6:
+        return f"[{ip}]", None
+    return str(ip), f"{ip}:0"
+
+
+def probe_scheduler(address: str, timeout_s: float, security: Any = None, what: str = "") -> None:
+    """Check that ``address`` is a Dask scheduler, within ``timeout_s`` whatever the peer does.
+
+    A scheduler speaks first: on accepting a connection it sends its
+    handshake, one message framed as distributed's TCP comm frames it
+    (``<Q total><Q nframes><Q lengths...><frames>``).  This connects (TLS
+    for ``tls://``, with ``security``'s client context), reads that message
+    under one deadline and checks its frame structure and content, before
+    :class:`distributed.Client` sees the peer.  An HTTP server (the
+    dashboard port), a silent listener or a peer sending garbage is refused
+    in one line.
+
+    Raises
+    ------
+    SatexpError
+    """
+    import socket
+    import struct
+
+    what = what or address
+    proto, _, loc = address.partition("://")
+    if proto not in ("tcp", "tls") or not loc:
+        raise SatexpError(f"{what}: expected tcp://HOST:PORT or tls://HOST:PORT")
+    if loc.startswith("["):
+        host, _, rest = loc[1:].partition("]")
+        port_s = rest[1:] if rest.startswith(":") else ""
+    else:
+        host, _, port_s = loc.rpartition(":")
+    try:
+        port = int(port_s)
+        if not 0 < port < 65536 or not host:
+            raise ValueError
+    except ValueError:
+        raise SatexpError(f"{what}: expected HOST:PORT with a port 1-65535, got {loc!r}") from None
+    deadline = time.monotonic() + timeout_s
+
+    def left() -> float:
+        t = deadline - time.monotonic()
+        if t <= 0:
+            raise TimeoutError
+        return t
+
+    sock = None
+    try:
+        sock = socket.create_connection((host, port), timeout=left())
+        if proto == "tls":
+            if security is None:
+                raise SatexpError(f"{what}: a tls:// scheduler needs --tls-ca, --tls-cert and --tls-key")
+            ctx = security.get_connection_args("client").get("ssl_context")
+            sock.settimeout(left())
+            sock = ctx.wrap_socket(sock, server_hostname=host)
+        buf = b""
+
+        def need(n: int) -> None:
+            nonlocal buf
+            while len(buf) < n:
+                sock.settimeout(left())
+                chunk = sock.recv(min(65536, n - len(buf)))
+                if not chunk:
+                    raise ConnectionResetError("the peer closed the connection")
+                buf += chunk
+
+        need(16)
+        total, nframes = struct.unpack_from("<QQ", buf)
+        if not (1 <= nframes <= 16 and 8 * (1 + nframes) <= total <= 1 << 20):
+            raise _NotScheduler(f"it sent {buf[:16]!r}..., not a Dask handshake frame")
+        need(8 + total)
+        lens = struct.unpack_from(f"<{nframes}Q", buf, 16)
+        if 8 * (1 + nframes) + sum(lens) != total:
+            raise _NotScheduler("it sent a bad frame (lengths do not add up)")
+        from distributed.protocol.core import loads
+
+        off, frames = 16 + 8 * nframes, []
+        for n_ in lens:
+            frames.append(buf[off:off + n_])
+            off += n_
+        try:
+            msg = loads(frames, deserialize=False)
+        except Exception as e:  # noqa: BLE001 - any decoding failure is a bad frame
+            raise _NotScheduler(f"it sent a bad frame ({_one_line(e)})") from None
+        if not isinstance(msg, dict) or "pickle-protocol" not in msg:
+            raise _NotScheduler("its first message is not a Dask handshake")
+    except TimeoutError:
+        raise SatexpError(f"{what}: no Dask handshake within {timeout_s:g} s (a silent peer, or not a Dask "
+                          "scheduler: an HTTP server such as the dashboard port?)") from None
+    except _NotScheduler as e:
+        raise SatexpError(f"{what}: not a Dask scheduler: {e}") from None
+    except SatexpError:
+        raise
+    except OSError as e:
+        raise SatexpError(f"{what}: cannot connect ({_one_line(e)})") from None
+    finally:
+        if sock is not None:
+            try:
+                sock.close()
+            except OSError:  # pragma: no cover
+                pass
+
+
+class _NotScheduler(Exception):
+    pass
+
+
+def _client_with_deadline(distributed: Any, addr: str, security: Any, timeout_s: float, spec: str) -> Any:
+    """``distributed.Client(addr)``, given up on after ``timeout_s`` (+2 s) whatever the peer does."""
+    import threading
+
+    box: dict[str, Any] = {}
+
+    def connect() -> None:
+        try:
+            box["client"] = distributed.Client(addr, security=security, timeout=f"{timeout_s}s")
+        except BaseException as e:  # noqa: BLE001 - handed to the caller
+            box["error"] = e
+
+    th = threading.Thread(target=connect, daemon=True, name="satexp-dask-connect")
+    th.start()
+    th.join(timeout_s + 2.0)
+    if th.is_alive():
+        raise SatexpError(f"--executor {spec}: the Dask scheduler did not complete its handshake within "
+                          f"{timeout_s:g} s")
+    if "error" in box:
+        raise SatexpError(f"--executor {spec}: cannot reach the Dask scheduler ({_one_line(box['error'])})")
+    return box["client"]
 
 
 # ------------------------------------------------------------------ the sweep
@@ -360,6 +646,7 @@ class SweepResult:
     wall_s: float = 0.0
     status: str = "complete"
     rrd: Path | None = None
+    notes: list[str] = field(default_factory=list)  # e.g. a worker killed and its runs resubmitted
 
 
 def batch_size(n_todo: int, workers: int) -> int:
@@ -417,7 +704,8 @@ def _rows_of(plan_: SweepPlan, runs_dir: Path, results: list[dict[str, Any]], wh
 
 def run_sweep(plan_: SweepPlan, runs_dir: Path, executor: str = "local", workers: int | None = None,
               record: str = "none", listen: str = "127.0.0.1", tls: tuple[str, str, str] | None = None,
-              argv: list[str] | None = None, progress: Callable[[int, int], None] | None = None) -> SweepResult:
+              argv: list[str] | None = None, progress: Callable[[int, int], None] | None = None,
+              connect_timeout: float | None = None) -> SweepResult:
     """Run (or resume) a sweep; finished runs are skipped.
 
     Parameters
@@ -433,15 +721,31 @@ def run_sweep(plan_: SweepPlan, runs_dir: Path, executor: str = "local", workers
     argv : list of str, optional
     progress : callable, optional
         ``progress(done, total)`` after each batch (``total`` counts the runs still to do).
+    connect_timeout : float, optional
+        Deadline to connect to a Dask scheduler (see :func:`open_executor`).
 
     Returns
     -------
     SweepResult
         ``status`` ``complete`` or ``interrupted`` (Ctrl-C, SIGTERM: the
-        finished batches are kept; the sweep can be resumed).
+        finished batches are kept; the sweep can be resumed).  A killed
+        pool worker (the out-of-memory killer) is detected: the lost runs
+        are resubmitted on a new pool, at most :data:`MAX_POOL_RESTARTS`
+        times, then the sweep stops as ``failed`` (:class:`SweepFailed`),
+        keeping what completed.
     """
     if record not in RECORD_MODES:
         raise SatexpError(f"--record {record!r}: expected one of {', '.join(RECORD_MODES)}")
+    from .durable import writer_lock
+
+    Registry(runs_dir).ensure()
+    with writer_lock(runs_dir):  # a `registry rebuild` waits for (or refuses) a sweep that is writing
+        return _run_sweep(plan_, runs_dir, executor, workers, record, listen, tls, argv, progress, connect_timeout)
+
+
+def _run_sweep(plan_: SweepPlan, runs_dir: Path, executor: str, workers: int | None, record: str, listen: str,
+               tls: tuple[str, str, str] | None, argv: list[str] | None,
+               progress: Callable[[int, int], None] | None, connect_timeout: float | None) -> SweepResult:
     t0 = time.perf_counter()
     reg = Registry(runs_dir)
     reg.ensure()
@@ -467,52 +771,105 @@ def run_sweep(plan_: SweepPlan, runs_dir: Path, executor: str = "local", workers
     status, message = "complete", ""
     ex: Executor | None = None
     futs: list[Any] = []
+    pending = {it[0]: it for it in todo}  # runs not yet written
+    aborting = True
     try:
         if todo:
-            ex = open_executor(executor, workers, listen, tls)
-            bs = batch_size(len(todo), ex.workers)
-            for i in range(0, len(todo), bs):
-                chunk = [(rid, s, c, plan_.params[(g, c)], plan_.engine) for rid, g, s, c in todo[i:i + bs]]
-                futs.append(ex.submit(run_batch, chunk, record))
+            ex = open_executor(executor, workers, listen, tls, connect_timeout)
             if progress:
                 progress(0, len(todo))
-            for f in ex.as_completed(futs):
-                results = f.result()
-                rows = _rows_of(plan_, runs_dir, results, where, record, argv, git)
-                with deferred_interrupts():  # traces, batch file, then registry rows
-                    if record == "summary":
-                        _collect_summary(sdir, results)
-                    n_batch_files += 1
-                    write_json(sdir / BATCH_DIR / f"{n_batch_files:05d}-{os.getpid()}.json",
-                               {"format": "satexp-sweep-batch/1", "sweep_id": plan_.sweep_id,
-                                "rows": [_jsonable_row(r) for r in rows]})
-                    reg.insert_rows(rows)
-                for r in rows:
-                    res.statuses[r["status"]] = res.statuses.get(r["status"], 0) + 1
-                res.done += len(rows)
-                if progress:
-                    progress(res.done, len(todo))
+            while pending:
+                futs = _submit_all(ex, plan_, list(pending.values()), record)
+                broken = None
+                for f in ex.as_completed(futs):
+                    try:
+                        results = f.result()
+                    except _broken_pool_errors() as e:
+                        broken = e
+                        continue  # collect the batches that did finish
+                    rows = _rows_of(plan_, runs_dir, results, where, record, argv, git)
+                    with deferred_interrupts():  # traces, batch file, then registry rows
+                        if record == "summary":
+                            _collect_summary(sdir, results)
+                        n_batch_files += 1
+                        write_json(sdir / BATCH_DIR / f"{n_batch_files:05d}-{os.getpid()}.json",
+                                   {"format": "satexp-sweep-batch/1", "sweep_id": plan_.sweep_id,
+                                    "rows": [_jsonable_row(r) for r in rows]})
+                        reg.insert_rows(rows)
+                        for r in rows:  # counted before a held interrupt is raised: the message matches the rows
+                            pending.pop(r["run_id"], None)
+                            res.statuses[r["status"]] = res.statuses.get(r["status"], 0) + 1
+                        res.done += len(rows)
+                    if progress:
+                        progress(res.done, len(todo))
+                if broken is None:
+                    if pending:  # pragma: no cover - every batch returns all its runs
+                        raise PoolBroken(f"{len(pending)} runs were not returned by their batches")
+                    break
+                lp = ex.pool
+                why = lp.dead() if lp is not None else str(broken)
+                if lp is None or lp.restarts >= MAX_POOL_RESTARTS:
+                    raise PoolBroken(f"the process pool broke {1 + (lp.restarts if lp else 0)} times ({why}); "
+                                     f"{res.done} of {len(todo)} runs done and kept, {len(pending)} not run")
+                lp.restart()
+                res.notes.append(f"{why}: {len(pending)} runs resubmitted on a new pool")
+        aborting = False
     except KeyboardInterrupt:
         status, message = "interrupted", f"interrupted after {res.done} of {len(todo)} runs"
         raise
+    except PoolBroken as e:
+        status, message = "failed", str(e)
+        raise SweepFailed(f"sweep {plan_.sweep_id} failed: {e}; resume with `satexp sweep --resume "
+                          f"{plan_.sweep_id} --runs-dir {runs_dir}`") from None
     except BaseException as e:
         status, message = "failed", f"{type(e).__name__}: {e}"
         raise
     finally:
-        if ex is not None:
-            with deferred_interrupts():
+        try:
+            if ex is not None:  # never with SIGINT/SIGTERM held: an abort does not block
                 ex.cancel(futs)
-                ex.close()
-        res.status = status
-        res.wall_s = time.perf_counter() - t0
-        with deferred_interrupts():
-            reg.upsert_sweep(plan_.sweep_id, plan_.definition["experiment"], plan_.def_hash, sweep_doc,
-                             plan_.n_runs, status, sweep_doc["created"], message, envinfo.now_iso())
+                try:
+                    ex.close(abort=aborting)
+                except KeyboardInterrupt:  # during the idle workers' shutdown, every run written
+                    ex.close(abort=True)
+                    if aborting:
+                        raise
+        finally:  # the sweep's row is right whatever happened above
+            res.status = status
+            res.wall_s = time.perf_counter() - t0
+            with deferred_interrupts():
+                reg.upsert_sweep(plan_.sweep_id, plan_.definition["experiment"], plan_.def_hash, sweep_doc,
+                                 plan_.n_runs, status, sweep_doc["created"], message, envinfo.now_iso())
     if record == "summary":
         from .report import write_summary_rrd
 
         res.rrd = write_summary_rrd(runs_dir, plan_.sweep_id)
     return res
+
+
+class SweepFailed(SatexpError):
+    """A sweep stopped as ``failed`` (its finished runs kept): one line, exit status 1."""
+
+    exit_code = 1
+
+
+class PoolBroken(RuntimeError):
+    """The process pool broke more than :data:`MAX_POOL_RESTARTS` times."""
+
+
+def _broken_pool_errors() -> tuple[type[BaseException], ...]:
+    from concurrent.futures.process import BrokenProcessPool
+
+    return (BrokenProcessPool,)
+
+
+def _submit_all(ex: Executor, plan_: SweepPlan, todo: list[tuple[str, int, int, str]], record: str) -> list[Any]:
+    bs = batch_size(len(todo), ex.workers)
+    futs = []
+    for i in range(0, len(todo), bs):
+        chunk = [(rid, s, c, plan_.params[(g, c)], plan_.engine) for rid, g, s, c in todo[i:i + bs]]
+        futs.append(ex.submit(run_batch, chunk, record))
+    return futs
 
 
 def _jsonable_row(r: dict[str, Any]) -> dict[str, Any]:
