@@ -9,13 +9,15 @@ and recording (:mod:`satexp.recording`).
 
 The Python API (:mod:`satexp.api`): :func:`satexp.run` runs an experiment as
 ``satexp run`` does and returns its signals, metrics and parameters;
-:func:`satexp.simulate` runs one closed loop.
+:func:`satexp.simulate` runs one closed loop; :func:`satexp.tune` tunes the
+controllers of an experiment on the same budget (Optuna) and :func:`satexp.floor`
+solves its optimal-control floor (CasADi + IPOPT) -- docs/tuning.md.
 """
 
 from typing import Any
 
 __version__ = "0.2.0"
-__all__ = ["__version__", "run", "simulate"]
+__all__ = ["__version__", "floor", "run", "simulate", "tune"]
 
 
 def __getattr__(name: str) -> Any:  # lazy, so `import satexp` (and the CLI) stays light
@@ -23,4 +25,12 @@ def __getattr__(name: str) -> Any:  # lazy, so `import satexp` (and the CLI) sta
         from . import api
 
         return getattr(api, name)
+    if name == "tune":
+        from .optimize.tune import tune
+
+        return tune
+    if name == "floor":
+        from .optimize.floor import floor
+
+        return floor
     raise AttributeError(f"module 'satexp' has no attribute {name!r}")

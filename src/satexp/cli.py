@@ -1,4 +1,5 @@
-"""The ``satexp`` command line: list, run, runs, show, compare, rerun, view, export, registry, sweep, sweep-report.
+"""The ``satexp`` command line: list, run, runs, show, compare, rerun, view, export, registry, sweep, sweep-report,
+tune, floor.
 
 Every user error (unknown experiment, case, engine or key, unparsable value,
 empty seed range, a bad spec, an unknown run) is one line,
@@ -210,6 +211,8 @@ def _run(args: argparse.Namespace, recorder: Any) -> int:
     from .experiments.spec import parse_override
 
     spec = _load_experiment(args.experiment)
+    if getattr(args, "overrides", None):
+        args.set = read_overrides_files(args.overrides) + list(args.set or [])
     overrides = [parse_override(s) for s in args.set or []]
     if args.seeds is not None:
         seeds: list[int | str] = list(runs.parse_seed_range(args.seeds))
@@ -858,6 +861,9 @@ def build_parser() -> argparse.ArgumentParser:
                    help="c: the C core (default); python: the numpy reference (slow)")
     p.add_argument("--set", action="append", metavar="KEY=VALUE",
                    help="override a parameter of every case (nn.S=10), or of one (case.nn.nn.S=10)")
+    p.add_argument("--overrides", action="append", metavar="FILE",
+                   help="--set lines from FILE, one KEY=VALUE a line, '#' comments (e.g. satexp tune's "
+                        "best.overrides); applied before --set")
     p.add_argument("--no-record", action="store_true", help="do not write the .rrd recording")
     p.add_argument("--spawn", action="store_true",
                    help="also stream the recording to a native Rerun viewer (started, or reused, on port 9876)")
@@ -991,7 +997,227 @@ def build_parser() -> argparse.ArgumentParser:
     p.add_argument("--csv", metavar="FILE", help="CSV path (default RUNS_DIR/<sweep-id>/report.csv)")
     _runs_dir_arg(p)
     p.set_defaults(func=cmd_sweep_report)
+    _optimize_parsers(sub, fmt)
     return top
+
+
+# ------------------------------------------------- tune and floor (satexp.optimize, docs/tuning.md)
+def read_overrides_files(paths: list[str]) -> list[str]:
+    """``--set`` strings from override files: one ``KEY=VALUE`` a line, blank lines and ``#`` comments skipped.
+
+    Raises
+    ------
+    SatexpError
+        An unreadable file, or a line that is not KEY=VALUE (naming the file and line).
+    """
+    out: list[str] = []
+    for f in paths:
+        try:
+            text = Path(f).read_text(encoding="utf-8")
+        except (OSError, UnicodeDecodeError) as e:
+            raise SatexpError(f"--overrides {f}: cannot read ({type(e).__name__}: {e})") from None
+        for i, line in enumerate(text.splitlines(), 1):
+            line = line.strip()
+            if not line or line.startswith("#"):
+                continue
+            if line.startswith("--set "):
+                line = line[len("--set "):].strip()
+            if "=" not in line:
+                raise SatexpError(f"{f}:{i}: expected KEY=VALUE, got {line!r}")
+            out.append(line)
+    return out
+
+
+def _seed_list(text: str | None, what: str) -> list[int] | None:
+    from .runs import parse_seed_range
+
+    if text is None:
+        return None
+    try:
+        return parse_seed_range(text)
+    except SatexpError as e:
+        raise SatexpError(str(e).replace("--seeds", what)) from None
+
+
+class _TuneProgress:
+    """A rich progress bar of a study: trials done, best value so far (only on a terminal)."""
+
+    def __init__(self, enabled: bool) -> None:
+        self.enabled = enabled and sys.stderr.isatty()
+        self.bar: Any = None
+        self.tasks: dict[str, Any] = {}
+
+    def __call__(self, case: str, done: int, total: int, best: float) -> None:
+        if not self.enabled:
+            return
+        if self.bar is None:
+            from rich.progress import BarColumn, MofNCompleteColumn, Progress, TextColumn, TimeElapsedColumn
+
+            self.bar = Progress(TextColumn("{task.description}"), BarColumn(), MofNCompleteColumn(),
+                                TextColumn("best {task.fields[best]}"), TimeElapsedColumn(),
+                                console=_console(stderr=True), transient=True)
+            self.bar.start()
+        if case not in self.tasks:
+            self.tasks[case] = self.bar.add_task(f"tune {case}", total=total, best="-")
+        self.bar.update(self.tasks[case], completed=done, best=_fmt(best) if best < float("inf") else "-")
+
+    def close(self) -> None:
+        """Remove the bar."""
+        if self.bar is not None:
+            self.bar.stop()
+            self.bar = None
+
+
+def cmd_tune(args: argparse.Namespace) -> int:
+    """``satexp tune``: tune the controller gains and compensator rates of the cases, the same budget each."""
+    from .optimize.tune import OVERRIDES, tune
+
+    tls = None
+    if args.tls_ca or args.tls_cert or args.tls_key:
+        if not (args.tls_ca and args.tls_cert and args.tls_key):
+            raise SatexpError("--tls-ca, --tls-cert and --tls-key go together")
+        tls = (args.tls_ca, args.tls_cert, args.tls_key)
+    if args.workers is not None and args.workers < 1:
+        raise SatexpError(f"--workers {args.workers}: expected >= 1")
+    if args.trials is not None and args.trials < 1:
+        raise SatexpError(f"--trials {args.trials}: expected >= 1")
+    _load_experiment(args.experiment)  # OS and encoding errors as one line
+    bar = _TuneProgress(not args.no_progress)
+    sets = read_overrides_files(args.overrides or []) + list(args.set or [])
+    try:
+        res = tune(args.experiment, args.case or None, args.trials, args.objective,
+                   _seed_list(args.train_seeds, "--train-seeds"), _seed_list(args.holdout_seeds, "--holdout-seeds"),
+                   sets, args.sampler_seed, args.batch, args.engine, Path(args.runs_dir), args.executor,
+                   args.workers, args.listen, tls, bar, holdout=not args.no_holdout)
+    except KeyboardInterrupt:
+        bar.close()
+        print(f"tune {args.experiment}: INTERRUPTED; the same command resumes the study (finished trials are kept)")
+        return EXIT_INTERRUPTED
+    finally:
+        bar.close()
+    worst = EXIT_OK
+    lines: list[str] = []
+    for case, r in res.items():
+        counts = ", ".join(f"{v} {k}" for k, v in sorted(r.statuses.items())) or "none new"
+        print(f"tune {r.experiment} --case {case}: study {r.study_id}: {r.n_trials} trials ({r.done} run now: "
+              f"{counts}; {r.skipped} already finished), {r.wall_s:.1f} s")
+        if r.best_trial is None:
+            print(f"  FAILED: every trial diverged or failed")
+            worst = EXIT_FAILED
+            continue
+        print(f"  best trial {r.best_trial}: mean {r.objective} {_fmt(r.best_value)} on the training seeds; "
+              + ", ".join(f"{k} = {_fmt(v)}" for k, v in r.best_params.items()))
+        for ho in (r.holdout, r.baseline):
+            if ho is not None:
+                what = "tuned" if ho.label == "best" else "spec's own values"
+                print(f"  hold-out ({what}): {r.objective} {_fmt(ho.mean)} [95% CI {_fmt(ho.ci95_lo)}, "
+                      f"{_fmt(ho.ci95_hi)}]" + (f", {ho.n_bad} seeds diverged or failed" if ho.n_bad else ""))
+        print(f"  overrides: {r.study_dir / OVERRIDES}")
+        lines += r.overrides
+    if lines:
+        print("satexp run " + args.experiment + " " + " ".join(f"--set '{x}'" for x in lines))
+    return worst
+
+
+def cmd_floor(args: argparse.Namespace) -> int:
+    """``satexp floor``: the optimal-control floor (CasADi + IPOPT) beside the controllers of a comparison."""
+    from .optimize.floor import floor
+    from .runs import parse_seed
+
+    weights = None
+    if args.weights:
+        try:
+            weights = [float(v) for v in args.weights.split(",")]
+        except ValueError:
+            raise SatexpError(f"--weights {args.weights!r}: expected comma-separated numbers, e.g. 1,1") from None
+    _load_experiment(args.experiment)
+    sets = read_overrides_files(args.overrides or []) + list(args.set or [])
+    seed = parse_seed(args.seed) if args.seed is not None else None
+    print(f"floor {args.experiment}: running the controllers, then IPOPT ...", file=sys.stderr)
+    fr = floor(args.experiment, args.case or None, seed, sets, args.engine, weights, Path(args.runs_dir),
+               record=not args.no_record, warm=not args.cold, tol=args.tol, max_iter=args.max_iter,
+               verbose=args.verbose, argv=["satexp", *args.argv])
+    s = fr.solution
+    print(f"floor {fr.experiment} ({', '.join(fr.cases)}, seed {fr.seed}): {s.ipopt_status}, {s.iterations} "
+          f"iterations, solve {s.solve_s:.1f} s (+ {s.build_s:.1f} s building) -> {fr.run_dir}")
+    print(f"  floor e_rms {_fmt(s.e_rms)}  (J {_fmt(s.J)}; {'from IPOPT' if s.source == 'ipopt' else 'the warm start'}"
+          f"{'' if s.exact else '; relaxed actuator: a lower bound'})")
+    for c, d in fr.controllers.items():
+        mark = "  <- warm start" if c == fr.best else ""
+        print(f"  {c:<14} e_rms {_fmt(d['e_rms'])}  x{_fmt(d['ratio'])} the floor  [{d['status']}]{mark}")
+    if s.status != "ok":
+        print(f"satexp: error: floor {fr.experiment}: {s.message}", file=sys.stderr)
+        return EXIT_FAILED
+    return EXIT_OK
+
+
+def _optimize_parsers(sub: Any, fmt: Any) -> None:
+    """The ``tune`` and ``floor`` sub-commands."""
+    p = sub.add_parser("tune", help="tune each controller's gains on the same budget (Optuna)", formatter_class=fmt,
+                       description="One Optuna study per case, over the search space of the spec's "
+                                   "[tune.space.<case>]: the objective is a metric averaged over the training "
+                                   "seeds, each trial a registry row under its study (RUNS_DIR/<study-id>/); "
+                                   "the same command again resumes it. The best trial is re-evaluated on the "
+                                   "hold-out seeds beside the spec's own values. docs/tuning.md.",
+                       epilog="examples:\n"
+                              "  satexp tune pendulum --case pd --trials 100\n"
+                              "  satexp tune twolink --trials 50 --workers 2        # every case with a space\n"
+                              "  satexp tune pendulum --case nn --objective e1_max --train-seeds 0:10\n"
+                              "  satexp tune pendulum --case pd --executor dask://10.0.0.5:8786\n"
+                              "  satexp run pendulum --case pd --overrides runs/tu-pendulum-pd-*/best.overrides\n\n"
+                              "exit status: 0 ok, 1 every trial failed, 2 bad arguments, 130 interrupted.")
+    p.add_argument("experiment", help="experiment name (see `satexp list`)")
+    p.add_argument("--case", action="append", metavar="C", help="tune this case (repeatable; default: every "
+                                                                   "case with a search space)")
+    p.add_argument("--trials", type=int, metavar="N", help="trials per case (default: the spec's tune.trials)")
+    p.add_argument("--objective", metavar="METRIC", help="metric to minimise, mean over the training seeds "
+                                                         "(default: the spec's, else e_rms)")
+    p.add_argument("--train-seeds", metavar="A:B", help="training seeds (default: the spec's, else 0:5)")
+    p.add_argument("--holdout-seeds", metavar="A:B", help="hold-out seeds (default: the spec's, else 5:25)")
+    p.add_argument("--no-holdout", action="store_true", help="skip the hold-out evaluation")
+    p.add_argument("--sampler-seed", type=int, default=0, metavar="N", help="seed of the TPE sampler (default 0)")
+    p.add_argument("--batch", type=int, default=4, metavar="N",
+                   help="trials asked at once (default 4; part of the study's identity, not the worker count)")
+    p.add_argument("--set", action="append", metavar="KEY=VALUE", help="override before tuning (not searched)")
+    p.add_argument("--overrides", action="append", metavar="FILE", help="--set lines from FILE")
+    p.add_argument("--engine", default="c", choices=("c", "python"))
+    p.add_argument("--executor", default="local", metavar="local|dask|dask://HOST:PORT",
+                   help="as satexp sweep: a process pool (default), a LocalCluster, or a running scheduler")
+    p.add_argument("--workers", type=int, metavar="N", help="worker processes (default: the cores)")
+    p.add_argument("--listen", default="127.0.0.1", metavar="ADDR", help="interface of a LocalCluster")
+    p.add_argument("--tls-ca", metavar="FILE", help="CA certificate (tls:// clusters)")
+    p.add_argument("--tls-cert", metavar="FILE", help="client certificate")
+    p.add_argument("--tls-key", metavar="FILE", help="client private key")
+    p.add_argument("--no-progress", action="store_true", help="no progress bar")
+    _runs_dir_arg(p)
+    p.set_defaults(func=cmd_tune)
+
+    p = sub.add_parser("floor", help="the optimal-control floor of a comparison (CasADi + IPOPT)",
+                       formatter_class=fmt,
+                       description="The smallest sum of squared position errors any input inside the actuator "
+                                   "limits achieves, in the simulator's own discretisation (zero-order hold, one "
+                                   "RK4 step per sample), warm-started from the best controller. Stored as a run "
+                                   "with the controllers and the case 'floor'. docs/tuning.md.",
+                       epilog="examples:\n"
+                              "  satexp floor pendulum                      # every case sharing the first's plant\n"
+                              "  satexp floor twolink --case pd --case nn\n"
+                              "  satexp floor flexible_sine --case pd_arm --case nn_arm\n"
+                              "  satexp floor pendulum --overrides best.overrides --no-record\n\n"
+                              "exit status: 0 ok, 1 IPOPT did not converge, 2 bad arguments.")
+    p.add_argument("experiment", help="experiment name (see `satexp list`)")
+    p.add_argument("--case", action="append", metavar="C", help="a controller compared (repeatable)")
+    p.add_argument("--seed", metavar="N", help="seed of the controllers' runs (default: the spec's)")
+    p.add_argument("--set", action="append", metavar="KEY=VALUE", help="override (as satexp run)")
+    p.add_argument("--overrides", action="append", metavar="FILE", help="--set lines from FILE")
+    p.add_argument("--engine", default="c", choices=("c", "python"), help="engine of the controllers' runs")
+    p.add_argument("--weights", metavar="W1,W2", help="weight of each joint's squared error (default 1)")
+    p.add_argument("--cold", action="store_true", help="start IPOPT from zero input, not the best controller")
+    p.add_argument("--tol", type=float, default=1e-9, help="IPOPT tol (default 1e-9)")
+    p.add_argument("--max-iter", type=int, default=1000, help="IPOPT max_iter (default 1000)")
+    p.add_argument("--verbose", action="store_true", help="IPOPT's iteration log")
+    p.add_argument("--no-record", action="store_true", help="do not write the .rrd recording")
+    _runs_dir_arg(p)
+    p.set_defaults(func=cmd_floor)
 
 
 def main(argv: Sequence[str] | None = None) -> int:

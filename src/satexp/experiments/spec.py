@@ -149,6 +149,8 @@ class ExperimentSpec:
     params: dict[str, Any]
     cases: dict[str, CaseSpec]
     figures: list[Figure]
+    tune: dict[str, Any] = field(default_factory=dict)
+    """The ``[tune]`` table (search spaces of ``satexp tune``), checked by :mod:`satexp.optimize.space`."""
 
     @property
     def name(self) -> str:
@@ -509,7 +511,7 @@ def load_spec(path: Path | str) -> ExperimentSpec:
         raise SpecError(where, "", "no such file") from None
     except tomllib.TOMLDecodeError as e:
         raise SpecError(where, "", f"invalid TOML: {e}") from None
-    allowed = ["experiment", "params", "case", "figure"]
+    allowed = ["experiment", "params", "case", "figure", "tune"]
     for k in raw:
         if k not in allowed:
             raise _unknown(where, "", k, allowed, "the file")
@@ -567,6 +569,10 @@ def load_spec(path: Path | str) -> ExperimentSpec:
         figures.append(fig)
     spec = ExperimentSpec(path=path, meta=meta, params=params, cases=cases, figures=figures)
     spec.resolve()
+    if "tune" in raw:  # search spaces of `satexp tune` (checked where they are defined)
+        from ..optimize.space import check_tune
+
+        spec.tune = check_tune(spec, raw["tune"])
     return spec
 
 
