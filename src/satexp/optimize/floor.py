@@ -179,7 +179,8 @@ def solve(p: Params, warm: tuple[np.ndarray, np.ndarray] | None = None, weights:
     jit : bool, optional
         Compile the NLP's functions (CasADi's JIT through the system C
         compiler): about 30x faster derivatives for ~15 s of compiling.
-        Default: when a C compiler (``cc``) is on PATH.
+        Default: when a C compiler (``cc``) is on PATH and the problem is large
+        (nx N >= 50 000: the two-link arm and the coupled arm over their horizons).
 
     Returns
     -------
@@ -263,8 +264,8 @@ def solve(p: Params, warm: tuple[np.ndarray, np.ndarray] | None = None, weights:
     import shutil
     import tempfile
 
-    if jit is None:
-        jit = shutil.which("cc") is not None
+    if jit is None:  # compiling (~15 s) pays off on long horizons of the larger plants
+        jit = shutil.which("cc") is not None and m.nx * N >= 50_000
     tmp = tempfile.mkdtemp(prefix="satexp-floor-")
     cwd = os.getcwd()
     try:
@@ -380,7 +381,8 @@ def _group(spec: Any, resolved: dict[str, Params], cases: list[str] | None) -> l
 def floor(experiment: str, cases: list[str] | None = None, seed: int | str | None = None,
           overrides: Any = (), engine: str = "c", weights: list[float] | None = None,
           runs_dir: Any = None, record: bool = False, warm: bool = True, tol: float = 1e-9,
-          max_iter: int = 1000, verbose: bool = False, argv: list[str] | None = None) -> FloorRun:
+          max_iter: int = 1000, verbose: bool = False, argv: list[str] | None = None,
+          jit: bool | None = None) -> FloorRun:
     """The optimal-control floor of an experiment's comparison, beside its controllers.
 
     Parameters
@@ -408,6 +410,8 @@ def floor(experiment: str, cases: list[str] | None = None, seed: int | str | Non
     tol, max_iter, verbose : IPOPT's options.
     argv : list of str, optional
         The command line (for ``env.json``).
+    jit : bool, optional
+        Compile the NLP (see :func:`solve`).
 
     Returns
     -------
@@ -448,7 +452,7 @@ def floor(experiment: str, cases: list[str] | None = None, seed: int | str | Non
     wst = None
     if warm and best is not None:
         wst = controller_sequences(out.cases[best].params, out.cases[best].result.signals)
-    sol = solve(p, wst, weights=weights, tol=tol, max_iter=max_iter, verbose=verbose)
+    sol = solve(p, wst, weights=weights, tol=tol, max_iter=max_iter, verbose=verbose, jit=jit)
     for c, d in ctrl.items():
         d["ratio"] = d["e_rms"] / sol.e_rms if sol.e_rms > 0 else math.inf
     fr = FloorRun(req.experiment, names, req.seed, sol, ctrl, best)
