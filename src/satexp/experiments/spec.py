@@ -568,11 +568,11 @@ def load_spec(path: Path | str) -> ExperimentSpec:
         ids.add(fig.id)
         figures.append(fig)
     spec = ExperimentSpec(path=path, meta=meta, params=params, cases=cases, figures=figures)
-    spec.resolve()
+    resolved = spec.resolve()
     if "tune" in raw:  # search spaces of `satexp tune` (checked where they are defined)
         from ..optimize.space import check_tune
 
-        spec.tune = check_tune(spec, raw["tune"])
+        spec.tune = check_tune(spec, raw["tune"], resolved)
     return spec
 
 

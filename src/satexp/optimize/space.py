@@ -28,6 +28,7 @@ step and the initial state never are.
 from __future__ import annotations
 
 import dataclasses
+import functools
 import math
 import re
 import typing
@@ -82,6 +83,7 @@ class Dim:
         return {"key": self.key, "low": self.low, "high": self.high, "log": self.log, "int": self.integer}
 
 
+@functools.lru_cache(maxsize=None)
 def _field_type(path: tuple[str, ...]) -> Any:
     cls: Any = Params
     tp: Any = None
@@ -162,7 +164,7 @@ def _seeds(where: str, key: str, v: Any) -> list[int]:
         raise SpecError(where, key, str(e).replace("--seeds ", "")) from None
 
 
-def check_tune(spec: Any, raw: Any) -> dict[str, Any]:
+def check_tune(spec: Any, raw: Any, resolved: dict[str, Params] | None = None) -> dict[str, Any]:
     """Check a spec's ``[tune]`` table and resolve each case's space through ``extends``.
 
     Parameters
@@ -170,6 +172,8 @@ def check_tune(spec: Any, raw: Any) -> dict[str, Any]:
     spec : ExperimentSpec
     raw : dict
         The ``[tune]`` table as parsed.
+    resolved : dict, optional
+        Every case's resolved Params (``spec.resolve()``), when the caller has them.
 
     Returns
     -------
@@ -217,10 +221,20 @@ def check_tune(spec: Any, raw: Any) -> dict[str, Any]:
                 dims[d.key] = d
         if dims:
             space[case] = list(dims.values())
-    for case, dims in space.items():  # every range resolves (an index in range, values in the domain)
-        base = spec.resolve(cases=[case])[case]
+    if resolved is None:
+        resolved = spec.resolve(cases=list(space)) if space else {}
+    for case, dims in space.items():  # every range end is a valid value (an index in range, in the domain)
+        base = resolved[case]
         for d in dims:
-            _check_dim(spec, case, base, d)
+            _check_index(spec, case, base, d)
+        for end in ("low", "high"):  # all dimensions at once; one at a time only to name a culprit
+            if _errors(base, [(d, getattr(d, end)) for d in dims]):
+                for d in dims:
+                    errs = _errors(base, [(d, getattr(d, end))])
+                    if errs:
+                        raise SpecError(where, f"tune.space.{case}.{d.key}",
+                                        f"the range end {getattr(d, end)} is not a valid value: {errs[0][1]} "
+                                        f"(case {case!r})")
     out["space"] = space
     return out
 
@@ -253,21 +267,32 @@ def apply(p_dict: dict[str, Any], d: Dim, value: float) -> tuple[tuple[str, ...]
     return d.path, v
 
 
-def _check_dim(spec: Any, case: str, base: Params, d: Dim) -> None:
-    from .. import errors
-    from ..experiments.spec import Override
-
-    full = f"tune.space.{case}.{d.key}"
+def _check_index(spec: Any, case: str, base: Params, d: Dim) -> None:
     cur: Any = base
     for part in d.path:
         cur = getattr(cur, part)
     if d.index is not None and (not isinstance(cur, list) or d.index >= len(cur)):
-        raise SpecError(spec.where, full, f"index {d.index} out of range for {'.'.join(d.path)} of length "
-                                          f"{len(cur) if isinstance(cur, list) else 0} (case {case!r})")
-    pd = base.to_dict()
-    for value in (d.low, d.high):
-        path, v = apply(pd, d, value)
-        try:
-            spec.resolve([Override(path, v, case, f"{spec.where}: {full}")], cases=[case])
-        except errors.SatexpError as e:
-            raise SpecError(spec.where, full, f"the range end {value} is not a valid value ({e})") from None
+        raise SpecError(spec.where, f"tune.space.{case}.{d.key}",
+                        f"index {d.index} out of range for {'.'.join(d.path)} of length "
+                        f"{len(cur) if isinstance(cur, list) else 0} (case {case!r})")
+
+
+def _errors(base: Params, values: list[tuple[Dim, float]]) -> list[tuple[list[str], str]]:
+    """The parameter check's complaints about ``base`` with these values set."""
+    from ..core.params import check_params
+
+    p = base
+    for d, v in values:
+        table, key = d.path
+        sub = getattr(p, table)
+        cur = getattr(sub, key)
+        val: Any = int(round(v)) if d.integer else float(v)
+        if isinstance(cur, list):
+            new = [val] * len(cur) if d.index is None else [*cur[:d.index], val, *cur[d.index + 1:]]
+        else:
+            new = val
+        p = dataclasses.replace(p, **{table: dataclasses.replace(sub, **{key: new})})
+    try:
+        return list(check_params(p))
+    except (TypeError, ValueError) as e:
+        return [([], f"{type(e).__name__}: {e}")]
