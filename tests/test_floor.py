@@ -27,7 +27,16 @@ SHORT = [
     ("twolink", ["pd", "nn"], {"t_final": 2.0, "dt": 0.002}),
     ("flexible_sine", ["pd", "nn", "pd_appendix", "nn_appendix"], {"t_final": 4.0}),
     ("flexible_sine", ["pd_arm", "nn_arm"], {"t_final": 2.0}),
+    ("antiwindup", ["step_pd", "step_nn", "step_none", "step_vlpi", "step_conditional", "step_limited",
+                    "step_tracking_a", "step_tracking_b", "step_modified_tracking"], {"t_final": 3.0}),
+    ("antiwindup", ["arm_pd", "arm_vlpi", "arm_tracking_a"], {"t_final": 2.0, "dt": 0.002}),
+    ("actuators", ["pend-deadzone_pd", "pend-deadzone_nn"], {"t_final": 3.0}),
+    ("actuators", ["pend-rate_pd", "pend-rate_nn"], {"t_final": 3.0}),
+    ("actuators", ["pend-lock_pd", "pend-lock_nn"], {"t_final": 3.0, "actuator.t_fail": 1.5}),
+    ("actuators", ["pend-backlash_pd", "pend-backlash_nn"], {"t_final": 3.0}),
 ]
+IDS = ["pendulum", "twolink", "flexible-reduced", "flexible-arm", "antiwindup-step", "antiwindup-arm",
+       "deadzone", "rate-limit", "lock-in-place", "backlash-relaxed"]
 
 
 def _reference_resim(p, U: np.ndarray, nx: int) -> np.ndarray:
@@ -44,16 +53,26 @@ def _reference_resim(p, U: np.ndarray, nx: int) -> np.ndarray:
     return np.array(out)
 
 
-@pytest.mark.parametrize("exp,cases,over", SHORT, ids=["pendulum", "twolink", "flexible-reduced", "flexible-arm"])
+@pytest.mark.parametrize("exp,cases,over", SHORT, ids=IDS)
 def test_floor_is_below_every_controller(exp: str, cases: list[str], over: dict) -> None:
     fr = floor(exp, cases, seed=0, overrides=over, warm=False, jit=False)
     s = fr.solution
     assert s.status == "ok" and s.source == "ipopt", s.message
-    p = load_experiment(exp).resolve([], cases=cases[:1])[cases[0]].replace(**over)
+    from satexp.experiments.spec import parse_override
+
+    sets = [f"{k}={v}" for k, v in over.items()]
+    p = load_experiment(exp).resolve([parse_override(x) for x in sets], cases=cases[:1])[cases[0]]
     # x* is the simulator's trajectory of tau*: the reference engine's RK4 reproduces it
     X = _reference_resim(p, s.U, s.X.shape[1])
     assert np.allclose(X, s.X, rtol=0, atol=1e-9)
     assert s.U.min() >= p.actuator.tau_min and s.U.max() <= p.actuator.tau_max
+    a = p.actuator
+    if a.kind == "rate_limit":  # the slew constraint of sx_actuator.c, from tau = 0 at t = 0
+        assert np.all(s.U[0] == 0.0) and np.all(np.abs(np.diff(s.U[:-1], axis=0)) <= a.rate * p.dt * (1 + 1e-12))
+    if a.kind == "lock_in_place":  # the output before t_fail held from t_fail on
+        kf = int(np.searchsorted(s.t, a.t_fail))
+        assert np.all(s.U[kf:] == s.U[kf - 1])
+    assert s.exact == (a.kind != "backlash")
     yd = reference_rows(p)[:, : p.nj]
     assert s.J == pytest.approx(position_cost(X[:, : p.nj] - yd, np.ones(p.nj)), rel=1e-9)
     for seed in (0, 1, 2):

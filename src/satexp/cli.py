@@ -716,6 +716,9 @@ def cmd_sweep(args: argparse.Namespace) -> int:
         if sw is None:
             raise SatexpError(f"--resume {args.resume}: no such sweep in {runs_dir}")
         d = _json.loads(sw["definition"])
+        if d.get("format") == "satexp-tune/1":
+            raise SatexpError(f"--resume {args.resume}: that is a tuning study; resume it with `satexp tune "
+                              f"{d['experiment']} --case {d['case']}` and the same options")
         if experiment and experiment != d["experiment"]:
             raise SatexpError(f"--resume {args.resume}: the sweep is of {d['experiment']!r}, not {experiment!r}")
         experiment = d["experiment"]
