@@ -4,6 +4,7 @@ discretisation inside the limits, converges as dt is halved; stored as a run; fa
 from __future__ import annotations
 
 import json
+import os
 import sqlite3
 from pathlib import Path
 
@@ -11,6 +12,12 @@ import numpy as np
 import pytest
 
 pytest.importorskip("casadi")
+
+# `make sanitize` preloads the ASan runtime, which refuses CasADi's dlopen of its IPOPT plugin
+# (RTLD_DEEPBIND, google/sanitizers#611): the floor is third-party code there, and these tests run
+# in `make test`; the CasADi models (tests/test_optimize_models.py) still run under the sanitizers.
+pytestmark = pytest.mark.skipif("libasan" in os.environ.get("LD_PRELOAD", ""),
+                                reason="IPOPT cannot be loaded under the ASan runtime (RTLD_DEEPBIND)")
 
 import satexp  # noqa: E402
 from satexp.cli import main  # noqa: E402
