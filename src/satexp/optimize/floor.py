@@ -214,8 +214,14 @@ def solve(p: Params, warm: tuple[np.ndarray, np.ndarray] | None = None, weights:
     x0 = ca.DM(m.x0)
     Xprev = ca.horzcat(x0, Xv[:, : N - 1]) if N > 1 else x0
     Fm = F.map(N)
-    defect = Fm(Xprev, Uv, ca.DM(t[:N].reshape(1, -1))) - Xv
-    E = Xv[: m.nj, :] - ca.DM(YD[1:].T)
+    # the sample times and the reference are parameters of the NLP, not constants in its graph
+    # (so the JIT-compiled code does not embed O(N) literal arrays)
+    pvar = ca.MX.sym("p", (1 + m.nj) * N)
+    Pm = ca.reshape(pvar, 1 + m.nj, N)
+    Pt, Pyd = Pm[0, :], Pm[1:, :]
+    pval = np.concatenate([t[:N].reshape(1, -1), YD[1:].T], axis=0).T.ravel()  # column-major of [t; yd]
+    defect = Fm(Xprev, Uv, Pt) - Xv
+    E = Xv[: m.nj, :] - Pyd
     e0 = m.x0[: m.nj] - YD[0]
     J = ca.sum2(ca.mtimes(ca.DM(w.reshape(1, -1)), E * E)) + float(np.sum(w * e0 * e0))
     g = [ca.vec(defect)]
@@ -274,12 +280,12 @@ def solve(p: Params, warm: tuple[np.ndarray, np.ndarray] | None = None, weights:
                          "jit_options": {"flags": ["-O1"], "verbose": False, "directory": tmp + "/"}})
             os.chdir(tmp)
         try:
-            solver = ca.nlpsol("floor", "ipopt", {"x": wvar, "f": J, "g": ca.vertcat(*g)}, opts)
+            solver = ca.nlpsol("floor", "ipopt", {"x": wvar, "p": pvar, "f": J, "g": ca.vertcat(*g)}, opts)
         finally:
             os.chdir(cwd)
         build_s = time.perf_counter() - t0
         t1 = time.perf_counter()
-        sol = solver(x0=winit, lbx=lbx, ubx=ubx, lbg=np.concatenate(lbg), ubg=np.concatenate(ubg))
+        sol = solver(x0=winit, p=pval, lbx=lbx, ubx=ubx, lbg=np.concatenate(lbg), ubg=np.concatenate(ubg))
         solve_s = time.perf_counter() - t1
         stats = solver.stats()
         del solver  # CasADi removes its generated files
