@@ -34,6 +34,8 @@ SHORT = [
     ("twolink", ["pd", "nn"], {"t_final": 2.0, "dt": 0.002}),
     ("flexible_sine", ["pd", "nn", "pd_appendix", "nn_appendix"], {"t_final": 4.0}),
     ("flexible_sine", ["pd_arm", "nn_arm"], {"t_final": 2.0}),
+    ("flexible_accel", ["open_loop", "pd", "nn"], {"t_final": 4.0}),
+    ("flexible_accel", ["pd_arm", "nn_arm"], {"t_final": 2.0}),
     ("antiwindup", ["step_pd", "step_nn", "step_none", "step_vlpi", "step_conditional", "step_limited",
                     "step_tracking_a", "step_tracking_b", "step_modified_tracking"], {"t_final": 3.0}),
     ("antiwindup", ["arm_pd", "arm_vlpi", "arm_tracking_a"], {"t_final": 2.0, "dt": 0.002}),
@@ -42,7 +44,7 @@ SHORT = [
     ("actuators", ["pend-lock_pd", "pend-lock_nn"], {"t_final": 3.0, "actuator.t_fail": 1.5}),
     ("actuators", ["pend-backlash_pd", "pend-backlash_nn"], {"t_final": 3.0}),
 ]
-IDS = ["pendulum", "twolink", "flexible-reduced", "flexible-arm", "antiwindup-step", "antiwindup-arm",
+IDS = ["pendulum", "twolink", "flexible-reduced", "flexible-arm", "accel-reduced", "accel-arm", "antiwindup-step", "antiwindup-arm",
        "deadzone", "rate-limit", "lock-in-place", "backlash-relaxed"]
 
 
@@ -86,7 +88,9 @@ def test_floor_is_below_every_controller(exp: str, cases: list[str], over: dict)
         r = satexp.run(exp, seed=seed, cases=cases, overrides=over)
         for c in cases:
             e = r[c].metrics["e_rms"]
-            assert s.e_rms <= e * (1 + 1e-9), (c, seed, s.e_rms, e)
+            # IPOPT stops at tol 1e-9 on J: where a controller tracks to ~1e-7 rad (flexible_accel's pd on the
+            # reduced model) the cold-started floor is only known to ~1e-6 rad; the warm start closes that gap
+            assert s.e_rms <= e * (1 + 1e-9) + 2e-6, (c, seed, s.e_rms, e)
 
 
 def test_warm_started_floor_never_ends_above_the_controllers() -> None:
