@@ -37,6 +37,7 @@ from __future__ import annotations
 import math
 import time
 from dataclasses import dataclass, field
+from pathlib import Path
 from typing import Any
 
 import numpy as np
@@ -266,31 +267,21 @@ def solve(p: Params, warm: tuple[np.ndarray, np.ndarray] | None = None, weights:
         opts.update({"ipopt.warm_start_init_point": "yes", "ipopt.warm_start_bound_push": 1e-6,
                      "ipopt.warm_start_bound_frac": 1e-6, "ipopt.warm_start_mult_bound_push": 1e-6,
                      "ipopt.mu_init": 1e-3})
-    import os
     import shutil
-    import tempfile
 
-    if jit is None:  # compiling (~15 s) pays off on long horizons of the larger plants
+    if jit is None:  # compiling pays off on long horizons of the larger plants
         jit = shutil.which("cc") is not None and m.nx * N >= 50_000
-    tmp = tempfile.mkdtemp(prefix="satexp-floor-")
-    cwd = os.getcwd()
-    try:
-        if jit:  # CasADi writes the generated C into the working directory, the objects into "directory"
-            opts.update({"jit": True, "compiler": "shell",
-                         "jit_options": {"flags": ["-O1"], "verbose": False, "directory": tmp + "/"}})
-            os.chdir(tmp)
-        try:
-            solver = ca.nlpsol("floor", "ipopt", {"x": wvar, "p": pvar, "f": J, "g": ca.vertcat(*g)}, opts)
-        finally:
-            os.chdir(cwd)
-        build_s = time.perf_counter() - t0
-        t1 = time.perf_counter()
-        sol = solver(x0=winit, p=pval, lbx=lbx, ubx=ubx, lbg=np.concatenate(lbg), ubg=np.concatenate(ubg))
-        solve_s = time.perf_counter() - t1
-        stats = solver.stats()
-        del solver  # CasADi removes its generated files
-    finally:
-        shutil.rmtree(tmp, ignore_errors=True)
+    nlp = {"x": wvar, "p": pvar, "f": J, "g": ca.vertcat(*g)}
+    solver = ca.nlpsol("floor", "ipopt", nlp, opts)
+    compiled = ""
+    if jit:  # the NLP's functions as C, compiled once per problem structure and cached (docs/tuning.md)
+        lib, compiled = _compiled(solver)
+        solver = ca.nlpsol("floor", "ipopt", lib, opts)
+    build_s = time.perf_counter() - t0
+    t1 = time.perf_counter()
+    sol = solver(x0=winit, p=pval, lbx=lbx, ubx=ubx, lbg=np.concatenate(lbg), ubg=np.concatenate(ubg))
+    solve_s = time.perf_counter() - t1
+    stats = solver.stats()
     ipopt_status = str(stats.get("return_status", "?"))
     iters = int(stats.get("iter_count", -1))
     wopt = np.asarray(sol["x"]).ravel()
@@ -314,7 +305,61 @@ def solve(p: Params, warm: tuple[np.ndarray, np.ndarray] | None = None, weights:
                          ipopt_status=ipopt_status, iterations=iters, solve_s=solve_s, build_s=build_s,
                          source=source, warm_J=warm_J, exact=p.actuator.kind in EXACT_ACTUATORS, message=msg,
                          info={"ipopt_J": float(sol["f"]), "n_vars": int(wvar.numel()),
-                               "weights": w.tolist(), "jit": bool(jit)})
+                               "weights": w.tolist(), "jit": bool(jit), "compiled": compiled})
+
+
+def cache_dir() -> Path:
+    """Where compiled floor NLPs are kept: ``$SATEXP_CACHE`` or ``~/.cache/satexp``, then ``floor/``."""
+    import os
+
+    base = os.environ.get("SATEXP_CACHE") or os.path.join(os.path.expanduser("~"), ".cache", "satexp")
+    return Path(base) / "floor"
+
+
+def _compiled(solver: Any) -> tuple[str, str]:
+    """The NLP's functions (f, g, their derivatives, the Lagrangian's Hessian) compiled to a shared library.
+
+    The C that CasADi generates for them is hashed; a library of that hash in
+    :func:`cache_dir` is reused, else ``cc -O1`` builds it (written under a
+    temporary name, then renamed: concurrent processes are safe).
+
+    Returns
+    -------
+    (str, str)
+        The library's path, and ``"cached"`` or ``"compiled in X s"``.
+    """
+    import hashlib
+    import os
+    import shutil
+    import subprocess
+    import tempfile
+
+    d = cache_dir()
+    d.mkdir(parents=True, exist_ok=True)
+    with tempfile.TemporaryDirectory(prefix="satexp-floor-") as tmp:
+        cwd = os.getcwd()
+        os.chdir(tmp)  # generate_dependencies writes into the working directory
+        try:
+            solver.generate_dependencies("floor_nlp.c")
+        finally:
+            os.chdir(cwd)
+        src = Path(tmp) / "floor_nlp.c"
+        h = hashlib.sha256(src.read_bytes()).hexdigest()[:20]
+        lib = d / f"nlp-{h}.so"
+        if lib.is_file():
+            return str(lib), "cached"
+        t0 = time.perf_counter()
+        part = Path(tmp) / "nlp.so"
+        cc = shutil.which("cc") or "cc"
+        r = subprocess.run([cc, "-O1", "-fPIC", "-shared", str(src), "-o", str(part), "-lm"],
+                           capture_output=True, text=True)
+        if r.returncode != 0:
+            raise FloorError(f"compiling the floor's NLP failed ({cc}): {r.stderr.strip().splitlines()[-1:]}")
+        fd, staged = tempfile.mkstemp(prefix="nlp-", suffix=".so.part", dir=d)
+        os.close(fd)
+        shutil.copyfile(part, staged)
+        os.replace(staged, lib)
+        return str(lib), f"compiled in {time.perf_counter() - t0:.1f} s"
 
 
 def _project(p: Params, U: np.ndarray, t: np.ndarray) -> np.ndarray:
