@@ -5,8 +5,11 @@ Each floor is the shipped spec's full horizon at dt = 1e-3, warm-started from
 the best of its controllers (seed 0), as ``satexp floor`` runs it.  Printed per
 experiment: the NLP's size, the time to build it (with the JIT compile of its
 derivatives where used), IPOPT's solve time and iterations, its status, and
-the floor against the best controller.  The machine's load is printed: on a
-shared machine the times are upper bounds.
+the floor against the best controller.  The two-link arm and the coupled arm
+use the compiled NLP (docs/tuning.md): the first solve of a structure
+compiles it (in "build s"), a repeat finds it in the cache -- list an
+experiment twice to see both.  The machine's load is printed: on a shared
+machine the times are upper bounds.
 
 Run: ``PYTHONPATH=src python3 benchmarks/bench_floor.py [EXPERIMENT:CASES ...]``.
 """
