@@ -139,3 +139,20 @@ def test_floor_failures_are_one_line(tmp_path: Path, capsys: pytest.CaptureFixtu
     assert rc == 1 and len(err) == 1 and "Maximum_Iterations_Exceeded" in err[0]
     row = sqlite3.connect(tmp_path / "registry.sqlite").execute("SELECT status FROM runs").fetchone()
     assert row[0] == "failed"  # the run is kept, with its status
+
+
+def test_compiled_nlp_equals_the_virtual_machine(tmp_path: Path, monkeypatch: pytest.MonkeyPatch) -> None:
+    """The C-compiled NLP (long horizons) solves the same problem; a second solve finds it in the cache."""
+    import shutil
+
+    if shutil.which("cc") is None:
+        pytest.skip("no C compiler")
+    monkeypatch.setenv("SATEXP_CACHE", str(tmp_path))
+    p = load_experiment("twolink").resolve(cases=["pd"])["pd"].replace(t_final=0.5, dt=0.002)
+    vm = solve(p, jit=False)
+    c1 = solve(p, jit=True)
+    c2 = solve(p, jit=True)
+    assert c1.info["compiled"].startswith("compiled") and c2.info["compiled"] == "cached"
+    assert len(list((tmp_path / "floor").glob("nlp-*.so"))) == 1
+    assert vm.status == c1.status == "ok"
+    assert c1.e_rms == pytest.approx(vm.e_rms, rel=1e-9) and c2.e_rms == c1.e_rms
