@@ -109,15 +109,15 @@ def test_an_interrupted_study_resumes_without_repeating_trials(tmp_path: Path, m
     want = _trials(tmp_path / "full", full.study_id)
 
     calls = {"n": 0}
-    real = tune_mod._Evaluator.run
+    real_collect, real_submit = tune_mod._Evaluator.collect, tune_mod._Evaluator.submit
 
-    def interrupted(self, jobs, case):  # Ctrl-C while the second batch is being simulated
+    def interrupted(self, handle):  # Ctrl-C while the second batch is being simulated
         calls["n"] += 1
         if calls["n"] == 2:
             raise KeyboardInterrupt
-        return real(self, jobs, case)
+        return real_collect(self, handle)
 
-    monkeypatch.setattr(tune_mod._Evaluator, "run", interrupted)
+    monkeypatch.setattr(tune_mod._Evaluator, "collect", interrupted)
     with pytest.raises(KeyboardInterrupt):
         _tiny(tmp_path / "cut", holdout=False)
     cut = tmp_path / "cut"
@@ -130,9 +130,10 @@ def test_an_interrupted_study_resumes_without_repeating_trials(tmp_path: Path, m
 
     def counting(self, jobs, case):
         evaluated.extend(j[0] for j in jobs)
-        return real(self, jobs, case)
+        return real_submit(self, jobs, case)
 
-    monkeypatch.setattr(tune_mod._Evaluator, "run", counting)
+    monkeypatch.setattr(tune_mod._Evaluator, "collect", real_collect)
+    monkeypatch.setattr(tune_mod._Evaluator, "submit", counting)
     again = _tiny(cut, holdout=False)
     assert again.skipped == 4 and again.done == 4
     trials_run = sorted({rid.rsplit("-s", 1)[0] for rid in evaluated})

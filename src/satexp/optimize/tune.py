@@ -17,8 +17,10 @@ Storage, under the runs directory::
     <study-id>/best.overrides    the tuned values as ``--set`` lines (``satexp run --overrides FILE``)
 
 Trials: asked in batches of ``batch`` (4) from a TPE sampler re-seeded per
-batch from (sampler seed, batch index), so a study is the same trial for
-trial given its sampler seed -- whatever the number of workers, and across an
+batch from (sampler seed, batch index), with two batches in flight (the
+workers simulate batch b+1 while this process records batch b and samples
+b+2), always finished oldest first; so a study is the same trial for trial
+given its sampler seed -- whatever the number of workers, and across an
 interrupt and resume.  Each (trial, training seed) simulation is one task on
 the executors of ``satexp sweep`` (:func:`satexp.runs.sweep.open_executor`:
 a process pool, a LocalCluster, ``dask://`` or ``tls://``), run by the
@@ -38,6 +40,7 @@ own (untuned) parameters: mean and 95 % Student-t interval.
 
 from __future__ import annotations
 
+import collections
 import hashlib
 import json
 import math
@@ -56,6 +59,8 @@ from ..experiments.spec import ExperimentSpec, Override, parse_override
 from .space import Dim, apply, current_value
 
 JOURNAL = "optuna.journal"
+DEPTH = 2
+"""Batches in flight at once."""
 RESULT = "result.json"
 OVERRIDES = "best.overrides"
 BATCH = 4
@@ -171,15 +176,13 @@ def plan(spec: ExperimentSpec, case: str, sets: list[str] | None = None, trials:
 
 def trial_overrides(pl: TunePlan, values: dict[str, float]) -> list[Override]:
     """The overrides that set a trial's values on the study's case."""
-    pd = pl.base.to_dict()
+    pd = dict(pl.__dict__.setdefault("_base_dict", pl.base.to_dict()))  # copied per table touched, below
     out = []
     for d in pl.dims:
         if d.key in values:
             path, v = apply(pd, d, values[d.key])
-            pd_cur: Any = pd
-            for part in path[:-1]:
-                pd_cur = pd_cur[part]
-            pd_cur[path[-1]] = v  # two keys on one list (lam[0], lam[1]) compose
+            pd[path[0]] = dict(pd[path[0]])
+            pd[path[0]][path[1]] = v  # two keys on one list (lam[0], lam[1]) compose
             out.append(Override(path, v, pl.case, f"tune {d.key}={values[d.key]!r}"))
     return out
 
@@ -193,14 +196,39 @@ def set_lines(pl: TunePlan, values: dict[str, float]) -> list[str]:
 
 
 def trial_params(pl: TunePlan, values: dict[str, float]) -> Params:
-    """The case's Params with a trial's values (validated as a spec).
+    """The case's Params with a trial's values, checked as a spec is (:func:`satexp.core.params.check_params`).
+
+    Only the searched sub-tables are replaced (no round trip through dicts: this runs once per trial
+    in the process that samples).
 
     Raises
     ------
     SpecError
+        The check's complaint, naming the trial's key.
     """
-    base = [parse_override(s) for s in pl.sets]
-    return pl.spec.resolve(base + trial_overrides(pl, values), cases=[pl.case])[pl.case]
+    import dataclasses
+
+    from ..core.params import check_params
+    from ..errors import SpecError
+
+    p = pl.base
+    for o in trial_overrides(pl, values):
+        table, key = o.path
+        p = dataclasses.replace(p, **{table: dataclasses.replace(getattr(p, table), **{key: o.value})})
+    for paths, msg in check_params(p):
+        raise SpecError(f"tune {pl.case}", ".".join(o.path) if not paths else paths[0], f"{msg} (case {pl.case!r})")
+    return p
+
+
+def _params_dict(pl: TunePlan, values: dict[str, float]) -> dict[str, Any]:
+    """``trial_params(...).to_dict()`` from the base case's dict, copying only the tables a trial changes."""
+    base = pl.__dict__.setdefault("_base_dict", pl.base.to_dict())
+    d = dict(base)
+    for o in trial_overrides(pl, values):
+        table, key = o.path
+        d[table] = dict(d[table])
+        d[table][key] = o.value
+    return d
 
 
 def _suggest(trial: Any, d: Dim) -> float:
@@ -269,7 +297,7 @@ def _row(pl: TunePlan, rid: str, label: str, values: dict[str, float], p: Params
             "sets": sets, "meta": {"spec_sha256": pl.definition["spec_sha256"]}, "sweep_id": pl.study_id,
             "study_id": pl.study_id, "trial": trial, "trial_params": values, "run_id": rid,
             "cases": {pl.case: {"description": f"tune trial {trial}" if trial is not None else label,
-                                "params": p.to_dict() if p is not None else {}}}}
+                                "params": _params_dict(pl, values) if p is not None else {}}}}
     mdoc = {"run_id": rid, "experiment": pl.spec.name, "seed": label, "engine": pl.engine, "status": status,
             "message": message, "cases": {pl.case: {"status": status, "message": message, "metrics": mets}},
             "missing_cases": []}
@@ -287,26 +315,38 @@ class _Evaluator:
         self.ex: Any = None
         self.futs: list[Any] = []
 
-    def run(self, jobs: list[tuple[str, int, Params, str]], case: str) -> dict[str, dict[str, Any]]:
-        """``jobs``: (run_id, seed, params, engine) -> {run_id: result of :func:`satexp.runs.sweep.run_batch`}."""
+    def submit(self, jobs: list[tuple[str, int, Params, str]], case: str) -> list[tuple[Any, str]]:
+        """Start ``jobs`` (run_id, seed, params, engine); returns a handle for :meth:`collect`."""
         from ..runs.sweep import open_executor, run_batch
 
         if not jobs:
-            return {}
+            return []
         if self.ex is None:
             self.ex = open_executor(*self.args)
-        self.futs = [self.ex.submit(run_batch, [(rid, s, case, p, eng)], "none") for rid, s, p, eng in jobs]
+        handle = [(self.ex.submit(run_batch, [(rid, s, case, p, eng)], "none"), rid) for rid, s, p, eng in jobs]
+        self.futs += [f for f, _ in handle]
+        return handle
+
+    def collect(self, handle: list[tuple[Any, str]]) -> dict[str, dict[str, Any]]:
+        """Wait for the jobs of ``handle``: {run_id: result of :func:`satexp.runs.sweep.run_batch`}."""
         out: dict[str, dict[str, Any]] = {}
-        ids = {id(f): j[0] for f, j in zip(self.futs, jobs)}
-        for f in self.ex.as_completed(self.futs):
+        if not handle:
+            return out
+        ids = {id(f): rid for f, rid in handle}
+        for f in self.ex.as_completed([f for f, _ in handle]):
             try:
                 for r in f.result():
                     out[r["run_id"]] = r
             except Exception as e:  # a worker died: that simulation failed, the trial gets the worst value
                 out[ids[id(f)]] = {"run_id": ids[id(f)], "status": "failed", "message": f"{type(e).__name__}: {e}",
                                    "metrics": {}, "wall_s": 0.0}
-        self.futs = []
+        done = set(ids)
+        self.futs = [f for f in self.futs if id(f) not in done]
         return out
+
+    def run(self, jobs: list[tuple[str, int, Params, str]], case: str) -> dict[str, dict[str, Any]]:
+        """:meth:`submit` then :meth:`collect`."""
+        return self.collect(self.submit(jobs, case))
 
     def close(self) -> None:
         """Cancel what is pending and close the executor."""
@@ -316,12 +356,14 @@ class _Evaluator:
             self.ex = None
 
 
-def _evaluate(ev: _Evaluator, pl: TunePlan, items: list[tuple[str, dict[str, float], Params | None]],
-              seeds: list[int]) -> dict[str, tuple[float, str, str, dict[str, float | None], float]]:
-    """Evaluate parameter sets (key, values, params) over ``seeds``: key -> (value, status, message, metrics, wall)."""
-    jobs = [(f"{k}-s{s}", s, p, pl.engine) for k, _, p in items if p is not None for s in seeds]
-    t0 = time.perf_counter()
-    res = ev.run(jobs, pl.case)
+def _jobs(pl: TunePlan, items: list[tuple[str, dict[str, float], Params | None]],
+          seeds: list[int]) -> list[tuple[str, int, Params, str]]:
+    return [(f"{k}-s{s}", s, p, pl.engine) for k, _, p in items if p is not None for s in seeds]
+
+
+def _results(pl: TunePlan, items: list[tuple[str, dict[str, float], Params | None]], seeds: list[int],
+             res: dict[str, dict[str, Any]]) -> dict[str, tuple[float, str, str, dict[str, float | None], float]]:
+    """Per parameter set (key, values, params): (value, status, message, metrics, CPU-side wall of its runs)."""
     out = {}
     for k, _, p in items:
         if p is None:
@@ -331,7 +373,7 @@ def _evaluate(ev: _Evaluator, pl: TunePlan, items: list[tuple[str, dict[str, flo
         if pl.objective not in mets and st == "ok":
             raise SatexpError(f"--objective {pl.objective!r}: no such metric for case {pl.case!r} "
                               f"(e.g. {', '.join(list(per[seeds[0]]['metrics'])[:8])}; docs/metrics.md)")
-        out[k] = (value, st, msg, mets, sum(per[s].get("wall_s", 0.0) for s in seeds) or time.perf_counter() - t0)
+        out[k] = (value, st, msg, mets, sum(per[s].get("wall_s", 0.0) for s in seeds))
     return out
 
 
@@ -440,20 +482,31 @@ def tune_study(pl: TunePlan, runs_dir: Path, executor: str = "local", workers: i
         done = len(finished)
         if progress:
             progress(done, pl.trials, best_now())
-        while True:
+        inflight: collections.deque[tuple[list[tuple[int, dict[str, float]]], list[Any], dict[str, str], Any,
+                                          str]] = collections.deque()
+
+        def launch() -> bool:
+            """Start the next batch: trials left running by an interrupt (one original batch), else new ones."""
             all_t = study.get_trials(deepcopy=False)
-            running = [t for t in all_t if t.state == TrialState.RUNNING]  # left by an interrupt: redo them
-            n_have = len([t for t in all_t if t.state in (TrialState.COMPLETE, TrialState.FAIL)])
-            todo: list[tuple[int, dict[str, float]]] = [(t.number, dict(t.params)) for t in running]
-            n_new = min(pl.batch - len(todo), pl.trials - n_have - len(todo)) if len(todo) < pl.batch else 0
-            if not todo and n_new <= 0:
-                break
-            if n_new > 0:
+            flying = {num for b in inflight for num, _ in b[0]}
+            running = sorted((t for t in all_t if t.state == TrialState.RUNNING and t.number not in flying),
+                             key=lambda t: t.number)
+            todo: list[tuple[int, dict[str, float]]] = []
+            if running:  # redo them in their own batches, so the study goes on as if never interrupted
+                b0 = running[0].number // pl.batch
+                todo = [(t.number, {k: float(v) for k, v in t.params.items()}) for t in running
+                        if t.number // pl.batch == b0]
+            else:
+                n_asked = len([t for t in all_t if t.state in (TrialState.COMPLETE, TrialState.FAIL,
+                                                               TrialState.RUNNING)])
+                n_new = min(pl.batch, pl.trials - n_asked)
+                if n_new <= 0:
+                    return False
                 study.sampler = optuna.samplers.TPESampler(seed=_batch_seed(pl.sampler_seed, len(all_t) // pl.batch))
                 for _ in range(n_new):
                     tr = study.ask(dists)
                     todo.append((tr.number, {k: float(v) for k, v in tr.params.items()}))
-            items: list[tuple[str, dict[str, float], Params | None]] = []
+            items: list[Any] = []
             invalid: dict[str, str] = {}
             for num, vals in todo:
                 key = f"{pl.study_id}-t{num:05d}"
@@ -462,9 +515,21 @@ def tune_study(pl: TunePlan, runs_dir: Path, executor: str = "local", workers: i
                 except SatexpError as e:  # the spec check rejects this point: the worst value
                     items.append((key, vals, None))
                     invalid[key] = str(e)
-            started = envinfo.now_iso()
-            out = _evaluate(ev, pl, items, pl.train_seeds)
+            inflight.append((todo, items, invalid, ev.submit(_jobs(pl, items, pl.train_seeds), pl.case),
+                             envinfo.now_iso()))
+            return True
+
+        while True:
+            # two batches in flight: the workers simulate batch b+1 while this process records batch b
+            # and samples b+2 (TPE then sees each batch's results one batch later)
+            while len(inflight) < DEPTH and launch():
+                pass
+            if not inflight:
+                break
+            todo, items, invalid, handle, started = inflight.popleft()
+            out = _results(pl, items, pl.train_seeds, ev.collect(handle))
             rows = []
+            told: list[tuple[int, float]] = []
             for (num, vals), (key, _, p) in zip(todo, items):
                 if p is None:
                     value, st, msg, mets, wall = math.inf, "failed", invalid[key], {"objective": None}, 0.0
@@ -474,10 +539,10 @@ def tune_study(pl: TunePlan, runs_dir: Path, executor: str = "local", workers: i
                                  started))
                 res.statuses[st] = res.statuses.get(st, 0) + 1
                 res.trials.append({"trial": num, "params": vals, "value": value, "status": st})
+                told.append((num, value))
             with deferred_interrupts():  # the rows, then Optuna's record: a told trial is in the registry
                 write_rows(rows)
-                for num, _ in todo:
-                    v = next(t["value"] for t in reversed(res.trials) if t["trial"] == num)
+                for num, v in told:
                     study.tell(num, v)
             done += len(todo)
             res.done += len(todo)
