@@ -174,9 +174,16 @@ def plan(spec: ExperimentSpec, case: str, sets: list[str] | None = None, trials:
                     sampler_seed, batch, engine)
 
 
+def _base_dict(pl: TunePlan) -> dict[str, Any]:
+    """The case's Params dict, computed once per plan (never modified: callers copy what they change)."""
+    if "_base_dict" not in pl.__dict__:
+        pl.__dict__["_base_dict"] = pl.base.to_dict()
+    return pl.__dict__["_base_dict"]  # type: ignore[no-any-return]
+
+
 def trial_overrides(pl: TunePlan, values: dict[str, float]) -> list[Override]:
     """The overrides that set a trial's values on the study's case."""
-    pd = dict(pl.__dict__.setdefault("_base_dict", pl.base.to_dict()))  # copied per table touched, below
+    pd = dict(_base_dict(pl))  # copied per table touched, below
     out = []
     for d in pl.dims:
         if d.key in values:
@@ -222,8 +229,7 @@ def trial_params(pl: TunePlan, values: dict[str, float]) -> Params:
 
 def _params_dict(pl: TunePlan, values: dict[str, float]) -> dict[str, Any]:
     """``trial_params(...).to_dict()`` from the base case's dict, copying only the tables a trial changes."""
-    base = pl.__dict__.setdefault("_base_dict", pl.base.to_dict())
-    d = dict(base)
+    d = dict(_base_dict(pl))
     for o in trial_overrides(pl, values):
         table, key = o.path
         d[table] = dict(d[table])
