@@ -310,7 +310,8 @@ def _row(pl: TunePlan, rid: str, label: str, values: dict[str, float], p: Params
     return {"run_id": rid, "experiment": pl.spec.name, "seed": label, "engine": pl.engine, "status": status,
             "message": message, "cases": pl.case, "path": "", "started": started, "finished": envinfo.now_iso(),
             "wall_s": wall, "git_commit": git.get("commit"), "git_dirty": git.get("dirty"), "sets": sets,
-            "spec": spec, "metrics": mdoc, "host": HOST, "pid": os.getpid(), "sweep_id": pl.study_id}
+            "spec": spec, "spec_json": json.dumps(spec), "metrics": mdoc, "host": HOST, "pid": os.getpid(),
+            "sweep_id": pl.study_id}
 
 
 class _Evaluator:
@@ -464,8 +465,9 @@ def tune_study(pl: TunePlan, runs_dir: Path, executor: str = "local", workers: i
         nonlocal n_files
         with deferred_interrupts():
             n_files += 1
-            write_json(sdir / BATCH_DIR / f"{n_files:05d}-{os.getpid()}.json",
-                       {"format": "satexp-sweep-batch/1", "sweep_id": pl.study_id, "rows": rows})
+            write_json(sdir / BATCH_DIR / f"{n_files:05d}-{os.getpid()}.json",  # the spec once, as its JSON text
+                       {"format": "satexp-sweep-batch/1", "sweep_id": pl.study_id,
+                        "rows": [{k: v for k, v in r.items() if k != "spec"} for r in rows]})
             reg.insert_rows(rows)
 
     def best_now() -> float:
