@@ -61,12 +61,10 @@ def main() -> None:
     print(f"  2 workers: {w2:7.2f} s  {r2:6.2f} trials/s overall, {s2:6.2f} trials/s after the first batch")
     print(f"  ratio 2/1: {r2 / r1:.2f}x overall, {s2 / s1:.2f}x steady (goal >= 1.7x); "
           f"load average {os.getloadavg()[0]:.1f} at end")
-    # on two idle cores, the parent overlapping its workers (two batches in flight): 1 worker takes
-    # max(W, P); 2 workers max(W/2, P, (P + W)/2) -- three processes on two cores
-    pred = max(kid1, par1) / max(kid2 / 2, par2, (par2 + kid2) / 2)
+    # the parent's CPU is the serial part (sampling, checking, recording); with two batches in flight it
+    # overlaps the workers' simulations
     print(f"  CPU: parent {par1:.2f} s, workers {kid1:.2f} s (1 worker); parent {par2:.2f} s, workers {kid2:.2f} s "
-          f"(2 workers) -> on 2 idle cores at most {pred:.2f}x")
-
+          f"(2 workers)")
 
 if __name__ == "__main__":
     main()
