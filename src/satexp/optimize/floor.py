@@ -178,8 +178,9 @@ def solve(p: Params, warm: tuple[np.ndarray, np.ndarray] | None = None, weights:
     verbose : bool
         IPOPT's iteration log.
     jit : bool, optional
-        Compile the NLP's functions (CasADi's JIT through the system C
-        compiler): about 30x faster derivatives for ~15 s of compiling.
+        Compile the NLP's functions: CasADi generates their C, ``cc -O1``
+        builds it once per problem structure, cached in :func:`cache_dir`
+        (about 30x faster derivatives than CasADi's virtual machine).
         Default: when a C compiler (``cc``) is on PATH and the problem is large
         (nx N >= 50 000: the two-link arm and the coupled arm over their horizons).
 
