@@ -150,7 +150,7 @@ class ExperimentSpec:
     cases: dict[str, CaseSpec]
     figures: list[Figure]
     tune: dict[str, Any] = field(default_factory=dict)
-    """The ``[tune]`` table (search spaces of ``satexp tune``), checked by :mod:`satexp.optimize.space`."""
+    """The ``[tune]`` table (search spaces of ``satexp tune``), checked by :mod:`satexp.experiments.space`."""
 
     @property
     def name(self) -> str:
@@ -570,7 +570,7 @@ def load_spec(path: Path | str) -> ExperimentSpec:
     spec = ExperimentSpec(path=path, meta=meta, params=params, cases=cases, figures=figures)
     resolved = spec.resolve()
     if "tune" in raw:  # search spaces of `satexp tune` (checked where they are defined)
-        from ..optimize.space import check_tune
+        from .space import check_tune
 
         spec.tune = check_tune(spec, raw["tune"], resolved)
     return spec

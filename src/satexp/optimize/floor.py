@@ -475,7 +475,7 @@ def floor(experiment: str, cases: list[str] | None = None, seed: int | str | Non
         Bad experiment, case, override, unsupported plant (one line).
     """
     from .. import runs
-    from ..api import _overrides
+    from . import set_texts as _overrides
     from ..experiments import load_experiment
     from ..experiments.metrics import case_metrics
 

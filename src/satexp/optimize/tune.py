@@ -1,7 +1,7 @@
 """``satexp tune``: every controller tuned on the same budget, with Optuna.
 
 One *study* per (experiment, case): its search space comes from the spec's
-``[tune.space.<case>]`` (:mod:`satexp.optimize.space`), its objective is a
+``[tune.space.<case>]`` (:mod:`satexp.experiments.space`), its objective is a
 metric averaged over the training seeds (``e_rms`` by default), and it runs
 ``trials`` trials (the same number for every case).  The study id is
 ``tu-<experiment>-<case>-<12 hex>`` of its definition (spec hash, case, space,
@@ -56,7 +56,7 @@ import numpy as np
 from ..core.params import Params
 from ..errors import SatexpError
 from ..experiments.spec import ExperimentSpec, Override, parse_override
-from .space import Dim, apply, current_value
+from ..experiments.space import Dim, apply, current_value
 
 JOURNAL = "optuna.journal"
 DEPTH = 2
@@ -704,7 +704,7 @@ def tune(experiment: str, cases: list[str] | str | None = None, trials: int | No
         A bad experiment, case, key or space (one line).
     """
     from .. import runs
-    from ..api import _overrides
+    from . import set_texts as _overrides
     from ..experiments import load_experiment
 
     spec = load_experiment(experiment)

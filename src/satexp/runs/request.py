@@ -16,6 +16,7 @@ from typing import Any
 from ..core.params import Params, from_dict
 from ..errors import SatexpError, SpecError
 from ..experiments.figures import Figure
+from ..experiments.seeds import parse_seed, parse_seed_range  # noqa: F401  (re-exported: the CLI's seed syntax)
 from ..experiments.spec import ExperimentSpec, Override
 
 
@@ -129,41 +130,6 @@ class RunRequest:
             raise SpecError(where, "sets", "expected a list of strings")
         return cls(experiment=d["experiment"], seed=seed, engine=d["engine"], cases=cases,
                    descriptions=descs, figures=figures, meta=dict(meta), sets=list(sets))
-
-
-def parse_seed(text: str) -> int | str:
-    """``"appendix"`` or a non-negative integer.
-
-    Raises
-    ------
-    SatexpError
-    """
-    if text == "appendix":
-        return "appendix"
-    try:
-        s = int(text)
-    except ValueError:
-        raise SatexpError(f"--seed {text!r}: expected a non-negative integer or 'appendix'") from None
-    if s < 0:
-        raise SatexpError(f"--seed {text!r}: expected a non-negative integer or 'appendix'")
-    return s
-
-
-def parse_seed_range(text: str) -> list[int]:
-    """``A:B`` -> seeds A, A+1, ..., B-1 (Python range semantics).
-
-    Raises
-    ------
-    SatexpError
-        Malformed or empty range.
-    """
-    m = re.fullmatch(r"\s*(\d+)\s*:\s*(\d+)\s*", text)
-    if not m:
-        raise SatexpError(f"--seeds {text!r}: expected A:B with integers 0 <= A < B (seeds A..B-1)")
-    a, b = int(m.group(1)), int(m.group(2))
-    if b <= a:
-        raise SatexpError(f"--seeds {text!r}: empty seed range (A:B runs seeds A..B-1, so B must be > A)")
-    return list(range(a, b))
 
 
 def make_request(spec: ExperimentSpec, seed: int | str | None = None, engine: str = "c",

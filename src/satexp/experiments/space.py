@@ -154,7 +154,7 @@ def _dim(where: str, full: str, key: str, v: Any) -> Dim:
 
 
 def _seeds(where: str, key: str, v: Any) -> list[int]:
-    from ..runs.request import parse_seed_range
+    from .seeds import parse_seed_range
 
     if not isinstance(v, str):
         raise SpecError(where, key, f"expected a seed range \"A:B\" (seeds A..B-1), got {v!r}")
