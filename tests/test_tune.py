@@ -143,7 +143,9 @@ def test_an_interrupted_study_resumes_without_repeating_trials(tmp_path: Path, m
 
 def test_search_space_errors_are_one_line(tmp_path: Path, monkeypatch: pytest.MonkeyPatch,
                                           capsys: pytest.CaptureFixture[str]) -> None:
-    src = Path(satexp.__file__).parent / "experiments" / "specs" / "pendulum.toml"
+    from satexp.experiments import SPECS_DIR
+
+    src = SPECS_DIR / "pendulum.toml"
     bad = {
         '"actuator.tau_max" = { low = 1.0, high = 10.0 }': "cannot be searched",
         '"reference.omega" = { low = 1.0, high = 10.0 }': "cannot be searched",
