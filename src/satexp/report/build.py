@@ -1,0 +1,603 @@
+"""Build the reproduction report: run (or reuse) its sweeps, aggregate, verdicts, plots, Markdown + HTML.
+
+Reuse: the report's sweeps live in their own runs directory,
+``RUNS_DIR/report/<code>/`` where ``<code>`` is a hash of the code that
+computes a run (the engines, the core, the metrics, the run machinery, the
+compiled C core) -- so a changed code computes afresh instead of reading
+stale rows, and an unchanged one finds every run of an unchanged sweep (the
+sweep id is a hash of the experiment's spec, seeds, cases, grid, overrides
+and engine; :func:`satexp.runs.sweep.plan`).  The whole report is keyed on
+the sweep definitions, the resolved parameters, the seeds, the engine, the
+code hash, the report's own code and templates and which of issue 15's
+instruments exist: when nothing changed and the files are there, nothing is
+recomputed or redrawn.
+"""
+
+from __future__ import annotations
+
+import hashlib
+import json
+import math
+import os
+import sys
+import time
+from collections.abc import Callable
+from dataclasses import dataclass, field
+from pathlib import Path
+from typing import Any
+
+import numpy as np
+
+from ..errors import SatexpError
+from . import adapter
+from .plan import (ACT_MODELS, ACT_PLANTS, AW_LABELS, AW_SCHEMES, CHAPTERS, FACTORS, FEASIBLE_SAT, VERDICT_RULE,
+                   Chapter, Reading, SweepDef, gain_axes, sweeps)
+from .quotes import QUOTES
+
+FORMAT = "satexp-report/1"
+NUMBERS_FILE = "report.json"
+INDEX_FILE = "report-index.json"
+
+
+def fmt(v: Any) -> str:
+    """A number as ``satexp show`` and ``satexp sweep-report`` print it (``.4g``; ``-`` for none)."""
+    if v is None or (isinstance(v, float) and math.isnan(v)):
+        return "-"
+    if isinstance(v, float):
+        return f"{v:.4g}"
+    return str(v)
+
+
+# ------------------------------------------------------------------ identity
+_CODE_PARTS = ("core", "engines", "experiments", "runs")
+
+
+def code_hash() -> str:
+    """sha256 of the code that computes a run: the core, engines, experiments (specs, metrics), runs packages
+    and the compiled C core (``satexp._sx``), with the package version."""
+    import satexp
+
+    root = Path(satexp.__file__).resolve().parent
+    h = hashlib.sha256(satexp.__version__.encode())
+    files: list[Path] = []
+    for part in _CODE_PARTS:
+        files += sorted(p for p in (root / part).rglob("*") if p.is_file() and p.suffix in (".py", ".toml"))
+    files += sorted(root.glob("_sx*.so")) + sorted(root.glob("_sx*.pyd"))
+    for f in files:
+        h.update(str(f.relative_to(root)).encode())
+        h.update(f.read_bytes())
+    return h.hexdigest()
+
+
+def _report_code_hash() -> str:
+    here = Path(__file__).resolve().parent
+    h = hashlib.sha256()
+    for f in sorted(here.rglob("*")):
+        if f.is_file() and f.suffix in (".py", ".j2", ".css"):
+            h.update(f.name.encode())
+            h.update(f.read_bytes())
+    return h.hexdigest()
+
+
+# ------------------------------------------------------------------ options
+@dataclass
+class Options:
+    """What ``satexp report`` was asked for.
+
+    Attributes
+    ----------
+    experiments : list of str
+        Only the claims / sections of these experiments (empty: every one).
+    seeds : list of int
+    gain_seeds : list of int
+    sets : list of str
+        ``--set`` lines applied to every sweep (e.g. ``t_final=2`` for a quick report).
+    out : Path
+    runs_dir : Path
+    engine : str
+    workers : int or None
+    gain_study : bool
+    plots : bool
+    progress : bool
+    """
+
+    experiments: list[str] = field(default_factory=list)
+    seeds: list[int] = field(default_factory=lambda: list(range(50)))
+    gain_seeds: list[int] = field(default_factory=lambda: list(range(20)))
+    sets: list[str] = field(default_factory=list)
+    out: Path = Path("docs/report")
+    runs_dir: Path = Path("runs")
+    engine: str = "c"
+    workers: int | None = None
+    gain_study: bool = True
+    plots: bool = True
+    progress: bool = True
+
+
+KNOWN = ("pendulum", "twolink", "flexible_sine", "flexible_accel", "antiwindup", "actuators")
+
+
+def _selected(opts: Options) -> tuple[list[Chapter], bool]:
+    for e in opts.experiments:
+        if e not in KNOWN:
+            raise SatexpError(f"report: unknown experiment {e!r} (the report covers: {', '.join(KNOWN)})")
+    sel = set(opts.experiments)
+    if not sel:
+        return list(CHAPTERS), True
+    chs = [c for c in CHAPTERS if c.experiment in sel or ("antiwindup" in sel and c.aw_group)]
+    return chs, (not sel or "actuators" in sel)
+
+
+# ------------------------------------------------------------------ planning
+@dataclass
+class Planned:
+    """A sweep definition with its resolved plan."""
+
+    d: SweepDef
+    plan: Any  # satexp.runs.sweep.SweepPlan
+    seeds: list[int]
+
+
+def _plan_all(opts: Options, chapters: list[Chapter], actuators: bool) -> tuple[list[Planned], dict[str, float]]:
+    from ..experiments import load_experiment
+    from ..experiments.spec import parse_override
+    from ..runs.sweep import plan
+
+    user = tuple(opts.sets)
+    over = [parse_override(s) for s in user]
+    t_final: dict[str, float] = {}
+    for ch in chapters:
+        spec = load_experiment(ch.experiment)
+        p = spec.resolve(over, cases=[ch.pd])[ch.pd]
+        t_final[ch.experiment] = float(p.t_final)
+    keys = {f"claim-{c.claim}" for c in chapters} | {f"aw-{c.claim}" for c in chapters}
+    keys |= {f"gain-{c.claim}-lam" for c in chapters} | {f"gain-{c.claim}-S" for c in chapters}
+    out: list[Planned] = []
+    specs: dict[str, Any] = {}
+    for d in sweeps(t_final, user, opts.gain_study):
+        if not (d.key in keys or (actuators and d.key.startswith("act"))):
+            continue
+        seeds = opts.seeds if d.seeds == "main" else opts.gain_seeds
+        spec = specs.setdefault(d.experiment, load_experiment(d.experiment))
+        out.append(Planned(d, plan(spec, seeds, list(d.cases), list(d.grid), list(d.sets), opts.engine), seeds))
+    return out, t_final
+
+
+def _params_hash(pl: Any) -> str:
+    h = hashlib.sha256()
+    for (g, c), p in sorted(pl.params.items()):
+        h.update(f"{g}/{c}".encode())
+        h.update(json.dumps(p.to_dict(), sort_keys=True, default=str).encode())
+    return h.hexdigest()
+
+
+def _complete(reg: Any, pl: Any) -> bool:
+    sw = reg.sweep(pl.sweep_id)
+    return bool(sw) and sw.get("sweep_id") == pl.sweep_id and len(reg.finished_ids(pl.sweep_id)) >= pl.n_runs
+
+
+# ------------------------------------------------------------------ progress
+class _Bar:
+    """A rich progress bar over every run of the report (only on a terminal)."""
+
+    def __init__(self, total: int, enabled: bool) -> None:
+        self.total, self.done = total, 0
+        self.bar: Any = None
+        self.task: Any = None
+        if enabled and total and sys.stderr.isatty():
+            from rich.console import Console
+            from rich.progress import (BarColumn, MofNCompleteColumn, Progress, TextColumn, TimeElapsedColumn,
+                                       TimeRemainingColumn)
+
+            self.bar = Progress(TextColumn("{task.description}"), BarColumn(), MofNCompleteColumn(),
+                                TimeElapsedColumn(), TextColumn("ETA"), TimeRemainingColumn(),
+                                console=Console(stderr=True), transient=True)
+            self.bar.start()
+            self.task = self.bar.add_task("report", total=total)
+
+    def sweep(self, label: str) -> Callable[[int, int], None]:
+        base = self.done
+
+        def cb(done: int, _total: int) -> None:
+            self.done = base + done
+            if self.bar is not None:
+                self.bar.update(self.task, completed=self.done, description=label)
+        return cb
+
+    def phase(self, label: str) -> None:
+        if self.bar is not None:
+            self.bar.update(self.task, description=label)
+
+    def close(self) -> None:
+        if self.bar is not None:
+            self.bar.stop()
+            self.bar = None
+
+
+# ------------------------------------------------------------------ stored seed runs (`satexp show`)
+def _seed_run(runs_root: Path, experiment: str, cases: list[str], sets: list[str], engine: str) -> dict[str, Any]:
+    """The run of ``experiment`` at its spec's seed (stored, so ``satexp show ID`` prints its metrics), reused
+    when one with the same definition is registered."""
+    from ..experiments import load_experiment
+    from ..runs import make_request, run
+    from ..runs.registry import Registry
+    from ..runs.store import METRICS_FILE, read_json
+
+    req = make_request(load_experiment(experiment), None, engine, cases, sets)
+    key = hashlib.sha256(json.dumps([experiment, cases, sets, engine, str(req.seed), req.meta["spec_sha256"]])
+                         .encode()).hexdigest()
+    idx_path = runs_root / INDEX_FILE
+    idx = json.loads(idx_path.read_text()) if idx_path.is_file() else {}
+    rid = idx.get(key)
+    if rid:
+        row = Registry(runs_root).get(rid)
+        d = runs_root / rid
+        if row and row.get("status") == "ok" and (d / METRICS_FILE).is_file():
+            return {"run_id": rid, "seed": req.seed, "metrics": read_json(d / METRICS_FILE)}
+    s = run(req, runs_root, record=False, argv=["satexp", "report"])
+    if s.status != "ok":
+        raise SatexpError(f"report: the seed run of {experiment} ended {s.status}: {s.message}")
+    idx[key] = s.run_id
+    tmp = idx_path.with_name(idx_path.name + ".tmp")
+    tmp.write_text(json.dumps(idx, indent=1))
+    os.replace(tmp, idx_path)
+    return {"run_id": s.run_id, "seed": req.seed, "metrics": read_json(s.run_dir / METRICS_FILE)}
+
+
+# ------------------------------------------------------------------ numbers
+def _stat(st: Any) -> dict[str, Any]:
+    return {"n": st.n, "n_runs": st.n_runs, "n_diverged": st.n_diverged, "n_failed": st.n_failed,
+            "mean": st.mean, "std": st.std, "min": st.min, "max": st.max, "lo": st.ci95_lo, "hi": st.ci95_hi}
+
+
+class _Agg:
+    """The aggregates of every sweep: ``(sweep key, grid point, case) -> {metric: stat dict}``."""
+
+    def __init__(self, runs_root: Path, planned: list[Planned]) -> None:
+        from ..runs.report import aggregate
+
+        self.by: dict[tuple[str, int, str], dict[str, dict[str, Any]]] = {}
+        self.ids: dict[str, str] = {}
+        self.plans: dict[str, Any] = {}
+        for p in planned:
+            self.ids[p.d.key] = p.plan.sweep_id
+            self.plans[p.d.key] = p.plan
+            _, stats = aggregate(runs_root, p.plan.sweep_id)
+            for st in stats:
+                self.by.setdefault((p.d.key, st.grid_point, st.case), {})[st.metric] = _stat(st)
+
+    def row(self, label: str, kind: str, sweep: str, case: str, g: int = 0) -> dict[str, Any]:
+        return {"label": label, "kind": kind, "sweep": sweep, "sweep_id": self.ids.get(sweep), "case": case,
+                "grid_point": g, "stats": self.by.get((sweep, g, case), {})}
+
+
+def _pending_row(label: str, kind: str, why: str) -> dict[str, Any]:
+    return {"label": label, "kind": kind, "sweep": None, "sweep_id": None, "case": None, "grid_point": None,
+            "stats": {}, "pending": why}
+
+
+def _cell(st: dict[str, Any] | None) -> str:
+    if not st:
+        return "-"
+    if st.get("n", 0) < st.get("n_runs", 0) and st.get("n", 0) == 0:
+        return "diverged"
+    return f"{fmt(st['mean'])} [{fmt(st['lo'])}, {fmt(st['hi'])}]"
+
+
+def _test(r: Reading, pd: dict[str, Any] | None, nn: dict[str, Any] | None) -> dict[str, Any]:
+    out: dict[str, Any] = {"key": r.key, "label": r.label, "group": r.group, "metric": r.metric,
+                           "plant": r.plant, "counted": r.plant == "text", "pd": pd, "nn": nn,
+                           "passed": False, "ratio": None}
+    if r.test == "pd_within":
+        if pd and math.isfinite(pd["hi"]):
+            out["passed"] = bool(pd["hi"] <= r.bound)
+            out["detail"] = f"PD upper bound {fmt(pd['hi'])} vs {fmt(r.bound)}"
+        else:
+            out["detail"] = "no PD interval"
+        return out
+    if not pd or not nn or not all(math.isfinite(x) for x in (pd["lo"], pd["hi"], nn["lo"], nn["hi"])):
+        out["detail"] = "no interval (diverged runs, or fewer than 2 seeds)"
+        return out
+    ratio = nn["mean"] / pd["mean"] if pd["mean"] else math.inf
+    out["ratio"] = ratio
+    disjoint = nn["hi"] < pd["lo"]
+    if r.test == "better":
+        out["passed"] = bool(disjoint)
+    else:  # five
+        out["passed"] = bool(disjoint and pd["mean"] >= 5.0 * nn["mean"])
+    out["detail"] = f"NN/PD {fmt(ratio)}" + ("" if disjoint else ", intervals overlap" if nn["lo"] < pd["hi"]
+                                           and nn["hi"] > pd["lo"] else ", NN worse")
+    return out
+
+
+def _verdict(tests: list[dict[str, Any]]) -> tuple[str, str]:
+    counted = [t for t in tests if t["counted"]]
+    ok = [t for t in counted if t["passed"]]
+    bad = [t for t in counted if not t["passed"]]
+    verdict = ("reproduced" if counted and len(ok) == len(counted) else
+               "partly reproduced" if ok else "not reproduced")
+
+    def names(ts: list[dict[str, Any]]) -> str:
+        return "; ".join(f"{t['label'].split(':')[0]} ({t.get('detail', '')})" for t in ts)
+    reason = f"{len(ok)} of {len(counted)} readings on the text's model pass"
+    if ok:
+        reason += f" -- {names(ok)}"
+    if bad:
+        reason += f"; failing: {names(bad)}"
+    return verdict, reason + "."
+
+
+def _claim(ch: Chapter, agg: _Agg, runs_root: Path, seed_run: dict[str, Any] | None) -> dict[str, Any]:
+    key = f"claim-{ch.claim}"
+    rows = [agg.row("PD (the text's gains)", "pd", key, ch.pd), agg.row("NN (the text's gains)", "nn", key, ch.nn)]
+    best = None
+    if ch.aw_group:
+        aw = f"aw-{ch.claim}"
+        rows.append(agg.row(f"antiwindup {ch.aw_group}_pd: PD", "aw_pd", aw, f"{ch.aw_group}_pd"))
+        rows.append(agg.row(f"antiwindup {ch.aw_group}_nn: NN", "aw_nn", aw, f"{ch.aw_group}_nn"))
+        scheme_rows = [agg.row(f"antiwindup {ch.aw_group}_{s}: {AW_LABELS[s]}", "aw", aw, f"{ch.aw_group}_{s}")
+                       for s in AW_SCHEMES]
+        rows += scheme_rows
+        fin = [r for r in scheme_rows if r["stats"].get("e_rms") and math.isfinite(r["stats"]["e_rms"]["mean"])
+               and r["stats"]["e_rms"]["n"] == r["stats"]["e_rms"]["n_runs"]]
+        if fin:
+            best = min(fin, key=lambda r: r["stats"]["e_rms"]["mean"])
+            best["best"] = True
+    else:
+        rows.append(_pending_row("anti-windup schemes", "aw",
+                                 "not in the antiwindup experiment (its flexible-link cases track sin t, "
+                                 "not this profile)"))
+    if ch.arm:
+        rows.append(agg.row("PD on the coupled arm (6.45)", "pd_arm", key, ch.arm[0]))
+        rows.append(agg.row("NN on the coupled arm (6.45)", "nn_arm", key, ch.arm[1]))
+    for lab, a, b in ch.extra:
+        rows.append(agg.row(f"PD, {lab}", "pd_extra", key, a))
+        rows.append(agg.row(f"NN, {lab}", "nn_extra", key, b))
+    # tuned gains and the floor, through the adapter
+    controllers = [(ch.experiment, ch.pd, "PD"), (ch.experiment, ch.nn, "NN")]
+    if ch.aw_group:
+        controllers += [("antiwindup", f"{ch.aw_group}_{s}", AW_LABELS[s]) for s in AW_SCHEMES]
+    for exp, case, lab in controllers:
+        t = adapter.tuned_sets(exp, case, runs_root)
+        rows.append(_pending_row(f"{lab} (tuned gains)", "tuned", str(t)) if isinstance(t, adapter.Pending)
+                    else dict(_pending_row(f"{lab} (tuned gains)", "tuned", "tuned; its sweep is not run by this "
+                                           "version of the report"), tuned_sets=t))
+    fl = adapter.floor_metrics(ch.experiment, ch.pd, runs_root)
+    floor = None if isinstance(fl, adapter.Pending) else fl
+    rows.append(_pending_row("floor (optimal control, CasADi + IPOPT)", "floor", str(fl)) if floor is None else
+                {"label": "floor (optimal control, CasADi + IPOPT)", "kind": "floor", "floor": floor, "stats": {}})
+    for r in rows:
+        e = r["stats"].get("e_rms")
+        r["ratio_to_floor"] = (e["mean"] / floor["e_rms"] if floor and e and floor["e_rms"] > 0 else
+                               None if floor else adapter.PENDING)
+    pd, nn = rows[0]["stats"], rows[1]["stats"]
+    pda, nna = (agg.by.get((key, 0, ch.arm[0]), {}), agg.by.get((key, 0, ch.arm[1]), {})) if ch.arm else ({}, {})
+    tests = [_test(r, (pd if r.plant == "text" else pda).get(r.metric), (nn if r.plant == "text" else nna)
+                   .get(r.metric)) for r in ch.readings]
+    verdict, reason = _verdict(tests)
+    # feasibility: the torque the reference needs (inverse dynamics along x_d), per joint, against the limit
+    p = agg.plans[key].params[(0, ch.pd)]
+    feas = []
+    j = 1
+    while f"tau_needed{j}_peak" in pd:
+        feas.append({"joint": j, "peak": pd[f"tau_needed{j}_peak"], "out_frac": pd[f"tau_needed{j}_out_frac"],
+                     "tau_max": float(p.actuator.tau_max), "tau_min": float(p.actuator.tau_min)})
+        j += 1
+    metrics = []
+    for r in ch.readings:
+        if r.metric not in metrics:
+            metrics.append(r.metric)
+    for m in ("e_rms", "sat_frac"):
+        if m not in metrics:
+            metrics.append(m)
+    return {"claim": ch.claim, "title": ch.title, "experiment": ch.experiment, "figures": ch.figures,
+            "quotes": [{"section": q.section, "text": q.text} for q in QUOTES[ch.claim]],
+            "t_final": float(p.t_final), "metrics": metrics, "rows": rows, "tests": tests,
+            "verdict": verdict, "reason": reason, "feasibility": feas,
+            "best_classical": best["case"] if best else None, "seed_run": seed_run,
+            "sweeps": {k: agg.ids[k] for k in (key, f"aw-{ch.claim}") if k in agg.ids}}
+
+
+def _actuators(agg: _Agg, runs_root: Path) -> dict[str, Any]:
+    tables = []
+    for plant, plabel in ACT_PLANTS:
+        rows = []
+        for m, mlabel, extra in ACT_MODELS:
+            sweep = f"act-{m}" if extra else "act"
+            base = "gain" if extra else m
+            pd = agg.row("PD", "pd", sweep, f"{plant}-{base}_pd")
+            nn = agg.row("NN", "nn", sweep, f"{plant}-{base}_nn")
+            test = _test(Reading("e_rms", "RMS e: NN better", "whole horizon", "e_rms", "better"),
+                         pd["stats"].get("e_rms"), nn["stats"].get("e_rms"))
+            pending: dict[str, str] = {}
+            for col, case in (("pd_tuned", f"{plant}-sat_pd"), ("nn_tuned", f"{plant}-sat_nn")):
+                t = adapter.tuned_sets("actuators", case, runs_root)
+                pending[col] = str(t) if isinstance(t, adapter.Pending) else "tuned; not run by this report version"
+            for col, case in (("pd_retuned", f"{plant}-{base}_pd"), ("nn_retuned", f"{plant}-{base}_nn")):
+                t = adapter.tuned_sets("actuators", case, runs_root)
+                pending[col] = str(t) if isinstance(t, adapter.Pending) else "tuned; not run by this report version"
+            for col, case in (("pd_noise", f"{plant}-{base}_pd"), ("nn_noise", f"{plant}-{base}_nn")):
+                t = adapter.noise_sets("actuators", case)
+                pending[col] = str(t) if isinstance(t, adapter.Pending) else "noise block present; not run by " \
+                                                                             "this report version"
+            fl = adapter.floor_metrics("actuators", f"{plant}-{base}_pd", runs_root)
+            pending["floor"] = str(fl) if isinstance(fl, adapter.Pending) else fmt(fl["e_rms"])
+            rows.append({"model": m, "label": mlabel, "pd": pd, "nn": nn, "test": test, "pending": pending})
+        tables.append({"plant": plant, "label": plabel, "rows": rows})
+    helps = [f"{t['label']}: {r['label']}" for t in tables for r in t["rows"] if r["test"]["passed"]]
+    noise = adapter.noise_sets("actuators", "pend-gain_pd")
+    return {"tables": tables, "nn_better": helps,
+            "sweeps": {k: v for k, v in agg.ids.items() if k.startswith("act")},
+            "quotes": [{"section": q.section, "text": q.text} for q in QUOTES["actuators"]],
+            "noise_statement": (str(noise) if isinstance(noise, adapter.Pending) else
+                                "noise block present; its sweeps are not run by this report version")}
+
+
+def _gain(ch: Chapter, agg: _Agg) -> dict[str, Any] | None:
+    kl, ks = f"gain-{ch.claim}-lam", f"gain-{ch.claim}-S"
+    if kl not in agg.ids:
+        return None
+    n = len(FACTORS)
+    ax = gain_axes(ch)
+
+    def mean(sweep: str, g: int, case: str, metric: str) -> float:
+        st = agg.by.get((sweep, g, case), {}).get(metric)
+        return float(st["mean"]) if st else math.nan
+
+    def all_ok(sweep: str, g: int, case: str) -> bool:
+        st = agg.by.get((sweep, g, case), {}).get("e_rms")
+        return bool(st) and st["n"] == st["n_runs"]
+
+    pd = np.full((n, n), np.nan)
+    nn_l = np.full((n, n), np.nan)
+    feas_l = np.zeros((n, n), dtype=bool)
+    nn_s = np.full((n, n), np.nan)
+    feas_s = np.zeros((n, n), dtype=bool)
+    i_text = FACTORS.index(1.0)
+    for i in range(n):
+        for j in range(n):
+            g = i * n + j
+            pd[i, j] = mean(kl, g, ch.pd, "e_rms")
+            nn_l[i, j] = mean(kl, g, ch.nn, "e_rms")
+            feas_l[i, j] = all_ok(kl, g, ch.pd) and all_ok(kl, g, ch.nn) and \
+                mean(kl, g, ch.pd, "sat_frac") <= FEASIBLE_SAT
+            nn_s[i, j] = mean(ks, g, ch.nn, "e_rms")
+            gt = i * n + i_text
+            feas_s[i, j] = all_ok(ks, g, ch.nn) and all_ok(kl, gt, ch.pd) and \
+                mean(kl, gt, ch.pd, "sat_frac") <= FEASIBLE_SAT
+    pd_text = pd[:, i_text]
+    with np.errstate(all="ignore"):
+        ratio_l = nn_l / pd
+        ratio_s = nn_s / pd_text[:, None]
+    return {"claim": ch.claim, "experiment": ch.experiment, "factors": list(FACTORS),
+            "Kv": [v for _, v in ax["Kv"]], "lam": [v for _, v in ax["lam"]], "S": [v for _, v in ax["S"]],
+            "pd_e_rms": pd, "nn_e_rms_lam": nn_l, "ratio_lam": ratio_l, "feasible_lam": feas_l,
+            "nn_e_rms_S": nn_s, "ratio_S": ratio_s, "feasible_S": feas_s,
+            "sweeps": {"lam": agg.ids[kl], "S": agg.ids.get(ks)}}
+
+
+# ------------------------------------------------------------------ JSON
+def _jsonable(o: Any) -> Any:
+    if isinstance(o, np.ndarray):
+        return {"__ndarray__": o.tolist(), "dtype": str(o.dtype)}
+    if isinstance(o, float) and not math.isfinite(o):
+        return {"__float__": repr(o)}
+    if isinstance(o, dict):
+        return {str(k): _jsonable(v) for k, v in o.items()}
+    if isinstance(o, (list, tuple)):
+        return [_jsonable(v) for v in o]
+    if isinstance(o, (np.floating, np.integer, np.bool_)):
+        return o.item()
+    return o
+
+
+def _unjson(o: Any) -> Any:
+    if isinstance(o, dict):
+        if "__ndarray__" in o:
+            a = o["__ndarray__"]
+            return np.array([[_unjson(x) for x in row] if isinstance(row, list) else _unjson(row) for row in a],
+                            dtype=o["dtype"])
+        if "__float__" in o:
+            return float(o["__float__"])
+        return {k: _unjson(v) for k, v in o.items()}
+    if isinstance(o, list):
+        return [_unjson(v) for v in o]
+    return o
+
+
+def load_numbers(out: Path) -> dict[str, Any]:
+    """The numbers of a generated report (``OUT/report.json``), arrays as numpy."""
+    return dict(_unjson(json.loads((out / NUMBERS_FILE).read_text(encoding="utf-8"))))
+
+
+# ------------------------------------------------------------------ the build
+def build(opts: Options) -> dict[str, Any]:
+    """Generate the report (or find it current) and return its numbers.
+
+    Returns
+    -------
+    dict
+        ``meta`` (seeds, engine, code hash, runs directory, sweep ids, wall time, ``reused``), ``rule``,
+        ``claims`` (one per section), ``actuators``, ``gain_study`` (numpy arrays), ``plots``.
+
+    Raises
+    ------
+    SatexpError
+        A bad experiment, ``--set`` or seed range (one line).
+    """
+    t0 = time.perf_counter()
+    from ..runs.registry import Registry
+
+    chapters, actuators = _selected(opts)
+    code = code_hash()
+    runs_root = opts.runs_dir / "report" / code[:12]
+    planned, _t = _plan_all(opts, chapters, actuators)
+    key_doc = {"format": FORMAT, "code": code, "report_code": _report_code_hash(), "engine": opts.engine,
+               "sweeps": [[p.d.key, p.plan.sweep_id, p.plan.def_hash, _params_hash(p.plan)] for p in planned],
+               "experiments": sorted(opts.experiments), "plots": opts.plots, "adapter": adapter.available()}
+    key = hashlib.sha256(json.dumps(key_doc, sort_keys=True).encode()).hexdigest()
+    reg = Registry(runs_root)
+    out = opts.out
+    if (out / NUMBERS_FILE).is_file() and (runs_root / "registry.sqlite").is_file():
+        try:
+            old = load_numbers(out)
+        except (OSError, ValueError):
+            old = {}
+        if old.get("meta", {}).get("key") == key and all((out / f).is_file() for f in old.get("files", [])) \
+                and all(_complete(reg, p.plan) for p in planned):
+            old["meta"]["reused"] = True
+            old["meta"]["wall_s"] = time.perf_counter() - t0
+            return old
+    reg.ensure()
+    todo = [p for p in planned if not _complete(reg, p.plan)]
+    total = sum(p.plan.n_runs - len(reg.finished_ids(p.plan.sweep_id)) if reg.sweep(p.plan.sweep_id) else
+                p.plan.n_runs for p in todo)
+    bar = _Bar(total, opts.progress)
+    try:
+        from ..runs.sweep import run_sweep
+
+        for p in todo:
+            res = run_sweep(p.plan, runs_root, "local", opts.workers, p.d.record, argv=["satexp", "report"],
+                            progress=bar.sweep(f"{p.d.key}: {p.plan.sweep_id}"))
+            if res.status != "complete":
+                raise SatexpError(f"report: sweep {p.plan.sweep_id} ended {res.status}")
+        bar.phase("aggregating")
+        seed_runs: dict[str, dict[str, Any]] = {}
+        for ch in chapters:
+            cases = [ch.pd, ch.nn] + (list(ch.arm) if ch.arm else [])
+            seed_runs[ch.claim] = _seed_run(runs_root, ch.experiment, cases, list(opts.sets), opts.engine)
+        agg = _Agg(runs_root, planned)
+        numbers: dict[str, Any] = {
+            "format": FORMAT, "rule": VERDICT_RULE,
+            "claims": [_claim(ch, agg, runs_root, seed_runs.get(ch.claim)) for ch in chapters],
+            "actuators": _actuators(agg, runs_root) if actuators else None,
+            "gain_study": [g for g in (_gain(ch, agg) for ch in chapters) if g is not None],
+        }
+        numbers["meta"] = {"key": key, "code": code, "runs_dir": str(runs_root), "engine": opts.engine,
+                           "seeds": [opts.seeds[0], opts.seeds[-1] + 1], "n_seeds": len(opts.seeds),
+                           "gain_seeds": [opts.gain_seeds[0], opts.gain_seeds[-1] + 1],
+                           "sets": list(opts.sets), "sweeps": dict(agg.ids), "reused": False,
+                           "adapter": adapter.available(), "feasible_sat": FEASIBLE_SAT,
+                           "n_runs": sum(p.plan.n_runs for p in planned)}
+        out.mkdir(parents=True, exist_ok=True)
+        files: list[str] = []
+        if opts.plots:
+            bar.phase("plotting")
+            from .plots import draw_all
+
+            numbers["plots"] = draw_all(numbers, agg, runs_root, out)
+            files += [pl["png"] for pl in numbers["plots"]] + [pl["svg"] for pl in numbers["plots"]]
+        else:
+            numbers["plots"] = []
+        bar.phase("writing")
+        from .render import render
+
+        files += render(numbers, out)
+        numbers["files"] = files
+        numbers["meta"]["wall_s"] = time.perf_counter() - t0
+        tmp = out / (NUMBERS_FILE + ".tmp")
+        tmp.write_text(json.dumps(_jsonable(numbers), indent=1), encoding="utf-8")
+        os.replace(tmp, out / NUMBERS_FILE)
+    finally:
+        bar.close()
+    return numbers
