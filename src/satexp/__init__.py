@@ -9,13 +9,14 @@ and recording (:mod:`satexp.recording`).
 
 The Python API (:mod:`satexp.api`): :func:`satexp.run` runs an experiment as
 ``satexp run`` does and returns its signals, metrics and parameters;
-:func:`satexp.simulate` runs one closed loop.
+:func:`satexp.simulate` runs one closed loop; :func:`satexp.report` generates the reproduction report
+and returns the numbers behind its tables.
 """
 
 from typing import Any
 
 __version__ = "0.2.0"
-__all__ = ["__version__", "run", "simulate"]
+__all__ = ["__version__", "report", "run", "simulate"]
 
 
 def __getattr__(name: str) -> Any:  # lazy, so `import satexp` (and the CLI) stays light
@@ -23,4 +24,8 @@ def __getattr__(name: str) -> Any:  # lazy, so `import satexp` (and the CLI) sta
         from . import api
 
         return getattr(api, name)
+    if name == "report":  # satexp.report(...): the package satexp.report, callable as its report() function
+        import importlib
+
+        return importlib.import_module(".report", __name__)
     raise AttributeError(f"module 'satexp' has no attribute {name!r}")

@@ -1,4 +1,4 @@
-"""The ``satexp`` command line: list, run, runs, show, compare, rerun, view, export, registry, sweep, sweep-report.
+"""The ``satexp`` command line: list, run, runs, show, compare, rerun, view, export, registry, sweep, sweep-report, report.
 
 Every user error (unknown experiment, case, engine or key, unparsable value,
 empty seed range, a bad spec, an unknown run) is one line,
@@ -791,6 +791,51 @@ def cmd_sweep_report(args: argparse.Namespace) -> int:
     return EXIT_OK
 
 
+def cmd_report(args: argparse.Namespace) -> int:
+    """``satexp report``: every claim of the text over seeds, with verdicts and plots (Markdown + HTML)."""
+    from .report import report
+    from .runs import parse_seed_range
+
+    if args.workers is not None and args.workers < 1:
+        raise SatexpError(f"--workers {args.workers}: expected >= 1")
+    parse_seed_range(args.seeds)
+    parse_seed_range(args.gain_seeds)
+    n = report(args.experiments, seeds=args.seeds, out=args.out, runs_dir=args.runs_dir, sets=args.set or [],
+               gain_seeds=args.gain_seeds, engine=args.engine, workers=args.workers,
+               gain_study=not args.no_gain_study, progress=not args.no_progress)
+    meta = n["meta"]
+    for c in n["claims"]:
+        print(f"Sec. {c['claim']:<6} {c['verdict']:<18} {c['title']}")
+    print(f"report {Path(args.out) / 'report.md'}, {Path(args.out) / 'report.html'}: {len(n['plots'])} plots, "
+          f"{meta['n_runs']} runs in {meta['runs_dir']}, "
+          + ("nothing changed, reused" if meta.get("reused") else "generated") + f" in {meta['wall_s']:.1f} s")
+    return EXIT_OK
+
+
+def _report_parser(sub: Any, fmt: Any) -> None:
+    p = sub.add_parser("report", help="the reproduction report: every claim over seeds, verdicts, plots",
+                       formatter_class=fmt,
+                       description="Run (or reuse) the sweeps behind every claim of the text (Secs. 3.5, 4.4, "
+                                   "6.6.1, 6.6.2), the anti-windup schemes, the actuator models and a gain "
+                                   "study, and write OUT/report.md and one self-contained OUT/report.html. "
+                                   "Nothing changed: the report is found current in seconds.",
+                       epilog="examples:\n  satexp report                        # every section, seeds 0..49\n"
+                              "  satexp report pendulum twolink --seeds 0:10\n"
+                              "  satexp report --seeds 0:3 --gain-seeds 0:2 --set t_final=2 --out /tmp/quick")
+    p.add_argument("experiments", nargs="*", metavar="EXP",
+                   help="only these: pendulum, twolink, flexible_sine, flexible_accel, antiwindup, actuators")
+    p.add_argument("--seeds", default="0:50", metavar="A:B", help="seeds of the tables (default 0:50)")
+    p.add_argument("--gain-seeds", default="0:20", metavar="A:B", help="seeds of the gain study (default 0:20)")
+    p.add_argument("--out", default="docs/report", metavar="DIR", help="output directory (default docs/report)")
+    p.add_argument("--set", action="append", metavar="KEY=VALUE", help="override for every sweep (e.g. t_final=5)")
+    p.add_argument("--engine", default="c", choices=("c", "python"))
+    p.add_argument("--workers", type=int, metavar="N", help="worker processes (default: the cores)")
+    p.add_argument("--no-gain-study", action="store_true", help="skip the gain study")
+    p.add_argument("--no-progress", action="store_true", help="no progress bar")
+    _runs_dir_arg(p)
+    p.set_defaults(func=cmd_report)
+
+
 # ------------------------------------------------------------------ parser
 def _runs_dir_arg(p: argparse.ArgumentParser) -> None:
     from .runs.store import runs_dir_default
@@ -991,6 +1036,7 @@ def build_parser() -> argparse.ArgumentParser:
     p.add_argument("--csv", metavar="FILE", help="CSV path (default RUNS_DIR/<sweep-id>/report.csv)")
     _runs_dir_arg(p)
     p.set_defaults(func=cmd_sweep_report)
+    _report_parser(sub, fmt)
     return top
 
 

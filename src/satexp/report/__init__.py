@@ -7,10 +7,15 @@
 * :mod:`~satexp.report.build` -- run or reuse the sweeps, aggregate, decide the verdicts;
 * :mod:`~satexp.report.plots`, :mod:`~satexp.report.render` -- matplotlib figures, Markdown and one
   self-contained HTML page (Jinja2 templates in ``templates/``).
+
+``satexp.report`` is this package *and* the function: the package module is callable, so
+``satexp.report(seeds="0:10")`` calls :func:`report` whether or not a submodule was imported first.
 """
 
 from __future__ import annotations
 
+import sys
+import types
 from collections.abc import Iterable
 from pathlib import Path
 from typing import Any
@@ -67,3 +72,13 @@ def report(experiments: Iterable[str] = (), seeds: str | Iterable[int] = "0:50",
                    sets=list(sets), out=Path(out), runs_dir=Path(runs_dir) if runs_dir else runs_dir_default(),
                    engine=engine, workers=workers, gain_study=gain_study, plots=plots, progress=progress)
     return build(opts)
+
+
+class _CallableModule(types.ModuleType):
+    """The package, callable as :func:`report` (so ``satexp.report(...)`` works once the package is imported)."""
+
+    def __call__(self, *args: Any, **kwargs: Any) -> dict[str, Any]:
+        return report(*args, **kwargs)
+
+
+sys.modules[__name__].__class__ = _CallableModule

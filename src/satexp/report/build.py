@@ -146,14 +146,14 @@ def _plan_all(opts: Options, chapters: list[Chapter], actuators: bool) -> tuple[
     user = tuple(opts.sets)
     over = [parse_override(s) for s in user]
     t_final: dict[str, float] = {}
+    specs: dict[str, Any] = {}
     for ch in chapters:
-        spec = load_experiment(ch.experiment)
+        spec = specs.setdefault(ch.experiment, load_experiment(ch.experiment))
         p = spec.resolve(over, cases=[ch.pd])[ch.pd]
         t_final[ch.experiment] = float(p.t_final)
     keys = {f"claim-{c.claim}" for c in chapters} | {f"aw-{c.claim}" for c in chapters}
     keys |= {f"gain-{c.claim}-lam" for c in chapters} | {f"gain-{c.claim}-S" for c in chapters}
     out: list[Planned] = []
-    specs: dict[str, Any] = {}
     for d in sweeps(t_final, user, opts.gain_study):
         if not (d.key in keys or (actuators and d.key.startswith("act"))):
             continue
@@ -161,14 +161,6 @@ def _plan_all(opts: Options, chapters: list[Chapter], actuators: bool) -> tuple[
         spec = specs.setdefault(d.experiment, load_experiment(d.experiment))
         out.append(Planned(d, plan(spec, seeds, list(d.cases), list(d.grid), list(d.sets), opts.engine), seeds))
     return out, t_final
-
-
-def _params_hash(pl: Any) -> str:
-    h = hashlib.sha256()
-    for (g, c), p in sorted(pl.params.items()):
-        h.update(f"{g}/{c}".encode())
-        h.update(json.dumps(p.to_dict(), sort_keys=True, default=str).encode())
-    return h.hexdigest()
 
 
 def _complete(reg: Any, pl: Any) -> bool:
@@ -357,11 +349,13 @@ def _claim(ch: Chapter, agg: _Agg, runs_root: Path, seed_run: dict[str, Any] | N
     controllers = [(ch.experiment, ch.pd, "PD"), (ch.experiment, ch.nn, "NN")]
     if ch.aw_group:
         controllers += [("antiwindup", f"{ch.aw_group}_{s}", AW_LABELS[s]) for s in AW_SCHEMES]
+    tuned = []
     for exp, case, lab in controllers:
         t = adapter.tuned_sets(exp, case, runs_root)
-        rows.append(_pending_row(f"{lab} (tuned gains)", "tuned", str(t)) if isinstance(t, adapter.Pending)
-                    else dict(_pending_row(f"{lab} (tuned gains)", "tuned", "tuned; its sweep is not run by this "
-                                           "version of the report"), tuned_sets=t))
+        tuned.append({"label": lab, "experiment": exp, "case": case,
+                      "value": str(t) if isinstance(t, adapter.Pending) else
+                      "tuned; its held-out sweep is not run by this version of the report",
+                      "sets": None if isinstance(t, adapter.Pending) else t})
     fl = adapter.floor_metrics(ch.experiment, ch.pd, runs_root)
     floor = None if isinstance(fl, adapter.Pending) else fl
     rows.append(_pending_row("floor (optimal control, CasADi + IPOPT)", "floor", str(fl)) if floor is None else
@@ -392,7 +386,7 @@ def _claim(ch: Chapter, agg: _Agg, runs_root: Path, seed_run: dict[str, Any] | N
             metrics.append(m)
     return {"claim": ch.claim, "title": ch.title, "experiment": ch.experiment, "figures": ch.figures,
             "quotes": [{"section": q.section, "text": q.text} for q in QUOTES[ch.claim]],
-            "t_final": float(p.t_final), "metrics": metrics, "rows": rows, "tests": tests,
+            "t_final": float(p.t_final), "metrics": metrics, "rows": rows, "tuned": tuned, "tests": tests,
             "verdict": verdict, "reason": reason, "feasibility": feas,
             "best_classical": best["case"] if best else None, "seed_run": seed_run,
             "sweeps": {k: agg.ids[k] for k in (key, f"aw-{ch.claim}") if k in agg.ids}}
@@ -531,10 +525,17 @@ def build(opts: Options) -> dict[str, Any]:
     chapters, actuators = _selected(opts)
     code = code_hash()
     runs_root = opts.runs_dir / "report" / code[:12]
-    planned, _t = _plan_all(opts, chapters, actuators)
+    from ..experiments import experiment_path
+
+    # The key: everything a table depends on.  The resolved parameters are a function of the spec files and
+    # the code (both hashed), so the key is found without resolving anything -- the reuse path stays fast.
+    used = sorted({c.experiment for c in chapters} | ({"antiwindup"} if any(c.aw_group for c in chapters) else
+                                                      set()) | ({"actuators"} if actuators else set()))
     key_doc = {"format": FORMAT, "code": code, "report_code": _report_code_hash(), "engine": opts.engine,
-               "sweeps": [[p.d.key, p.plan.sweep_id, p.plan.def_hash, _params_hash(p.plan)] for p in planned],
-               "experiments": sorted(opts.experiments), "plots": opts.plots, "adapter": adapter.available()}
+               "specs": {e: hashlib.sha256(experiment_path(e).read_bytes()).hexdigest() for e in used},
+               "seeds": opts.seeds, "gain_seeds": opts.gain_seeds, "sets": opts.sets,
+               "experiments": sorted(opts.experiments), "gain_study": opts.gain_study, "plots": opts.plots,
+               "adapter": adapter.available()}
     key = hashlib.sha256(json.dumps(key_doc, sort_keys=True).encode()).hexdigest()
     reg = Registry(runs_root)
     out = opts.out
@@ -543,11 +544,13 @@ def build(opts: Options) -> dict[str, Any]:
             old = load_numbers(out)
         except (OSError, ValueError):
             old = {}
-        if old.get("meta", {}).get("key") == key and all((out / f).is_file() for f in old.get("files", [])) \
-                and all(_complete(reg, p.plan) for p in planned):
-            old["meta"]["reused"] = True
-            old["meta"]["wall_s"] = time.perf_counter() - t0
+        meta = old.get("meta", {})
+        if meta.get("key") == key and all((out / f).is_file() for f in old.get("files", [])) and \
+                all(len(reg.finished_ids(sid)) >= n for sid, n in meta.get("sweep_runs", {}).items()):
+            meta["reused"] = True
+            meta["wall_s"] = time.perf_counter() - t0
             return old
+    planned, _t = _plan_all(opts, chapters, actuators)
     reg.ensure()
     todo = [p for p in planned if not _complete(reg, p.plan)]
     total = sum(p.plan.n_runs - len(reg.finished_ids(p.plan.sweep_id)) if reg.sweep(p.plan.sweep_id) else
@@ -556,11 +559,15 @@ def build(opts: Options) -> dict[str, Any]:
     try:
         from ..runs.sweep import run_sweep
 
+        timings: dict[str, float] = {"plan": time.perf_counter() - t0}
+        t1 = time.perf_counter()
         for p in todo:
             res = run_sweep(p.plan, runs_root, "local", opts.workers, p.d.record, argv=["satexp", "report"],
                             progress=bar.sweep(f"{p.d.key}: {p.plan.sweep_id}"))
             if res.status != "complete":
                 raise SatexpError(f"report: sweep {p.plan.sweep_id} ended {res.status}")
+        timings["sweeps"] = time.perf_counter() - t1
+        t1 = time.perf_counter()
         bar.phase("aggregating")
         seed_runs: dict[str, dict[str, Any]] = {}
         for ch in chapters:
@@ -578,7 +585,10 @@ def build(opts: Options) -> dict[str, Any]:
                            "gain_seeds": [opts.gain_seeds[0], opts.gain_seeds[-1] + 1],
                            "sets": list(opts.sets), "sweeps": dict(agg.ids), "reused": False,
                            "adapter": adapter.available(), "feasible_sat": FEASIBLE_SAT,
-                           "n_runs": sum(p.plan.n_runs for p in planned)}
+                           "n_runs": sum(p.plan.n_runs for p in planned),
+                           "sweep_runs": {p.plan.sweep_id: p.plan.n_runs for p in planned}}
+        timings["aggregate"] = time.perf_counter() - t1
+        t1 = time.perf_counter()
         out.mkdir(parents=True, exist_ok=True)
         files: list[str] = []
         if opts.plots:
@@ -589,11 +599,15 @@ def build(opts: Options) -> dict[str, Any]:
             files += [pl["png"] for pl in numbers["plots"]] + [pl["svg"] for pl in numbers["plots"]]
         else:
             numbers["plots"] = []
+        timings["plots"] = time.perf_counter() - t1
+        t1 = time.perf_counter()
         bar.phase("writing")
         from .render import render
 
         files += render(numbers, out)
         numbers["files"] = files
+        timings["render"] = time.perf_counter() - t1
+        numbers["meta"]["timings"] = timings
         numbers["meta"]["wall_s"] = time.perf_counter() - t0
         tmp = out / (NUMBERS_FILE + ".tmp")
         tmp.write_text(json.dumps(_jsonable(numbers), indent=1), encoding="utf-8")

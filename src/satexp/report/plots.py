@@ -27,7 +27,7 @@ def _plt() -> Any:
     matplotlib.use("Agg")
     import matplotlib.pyplot as plt
 
-    plt.rcParams.update({"figure.dpi": 100, "font.size": 9, "axes.grid": True, "grid.alpha": 0.3,
+    plt.rcParams.update({"figure.dpi": 80, "figure.constrained_layout.use": False, "font.size": 9, "axes.grid": True, "grid.alpha": 0.3,
                          "svg.hashsalt": "satexp", "svg.fonttype": "none"})
     return plt
 
@@ -35,7 +35,7 @@ def _plt() -> Any:
 def _save(fig: Any, out: Path, name: str, title: str, caption: str, section: str) -> dict[str, str]:
     img = out / "img"
     img.mkdir(parents=True, exist_ok=True)
-    fig.savefig(img / f"{name}.png", dpi=90, metadata={"Software": None})
+    fig.savefig(img / f"{name}.png", dpi=80, metadata={"Software": None})
     fig.savefig(img / f"{name}.svg", metadata={"Date": None, "Creator": None})
     import matplotlib.pyplot as plt
 
@@ -68,8 +68,11 @@ def _bars(ax: Any, labels: list[str], stats: list[dict[str, Any] | None], colors
         ax.set_yscale("log")
 
 
-def _short(label: str) -> str:
-    return label.replace("antiwindup ", "").replace(" (the text's gains)", "").replace("PID + ", "")[:34]
+def _short(row: dict[str, Any]) -> str:
+    kind = row["kind"]
+    if kind in ("pd", "nn"):
+        return kind.upper() + " (text)"
+    return str(row["case"])
 
 
 def draw_all(numbers: dict[str, Any], agg: Any, runs_root: Path, out: Path) -> list[dict[str, str]]:
@@ -102,6 +105,7 @@ def draw_all(numbers: dict[str, Any], agg: Any, runs_root: Path, out: Path) -> l
         sec = f"claim-{cl['claim']}"
         # 1. the figure of the text: PD vs NN vs best classical scheme
         fig, ax = plt.subplots(figsize=(8, 3.6))
+        fig.subplots_adjust(left=0.08, right=0.98, bottom=0.13, top=0.9)
         _envelope(ax, env_of(sec), f"g000-{ch.pd}", "PD", COLORS["pd"])
         _envelope(ax, env_of(sec), f"g000-{ch.nn}", "NN", COLORS["nn"])
         if cl["best_classical"]:
@@ -112,7 +116,6 @@ def draw_all(numbers: dict[str, Any], agg: Any, runs_root: Path, out: Path) -> l
         ax.set_ylabel("e1 [rad]")
         ax.set_title(f"{ch.figures}: e1, PD vs NN vs best classical scheme ({floor_note})", fontsize=9)
         ax.legend(fontsize=7, loc="upper right")
-        fig.tight_layout()
         plots.append(_save(fig, out, f"{cl['claim'].replace('.', '_')}-envelope", f"{ch.figures}: e1 over the seeds",
                            f"{ch.title}: tracking error e1, median and min-max envelope over "
                            f"{numbers['meta']['n_seeds']} seeds; PD and NN at the text's gains; the best classical "
@@ -122,13 +125,13 @@ def draw_all(numbers: dict[str, Any], agg: Any, runs_root: Path, out: Path) -> l
         pairs = ([("coupled arm (6.45)", *ch.arm)] if ch.arm else []) + list(ch.extra)
         for lab, a, b in pairs:
             fig, ax = plt.subplots(figsize=(8, 3.2))
+            fig.subplots_adjust(left=0.08, right=0.98, bottom=0.14, top=0.9)
             _envelope(ax, env_of(sec), f"g000-{a}", f"PD ({a})", COLORS["pd"])
             _envelope(ax, env_of(sec), f"g000-{b}", f"NN ({b})", COLORS["nn"])
             ax.set_xlabel("t [s]")
             ax.set_ylabel("e1 [rad]")
             ax.set_title(f"{ch.figures}, {lab}: e1, PD vs NN", fontsize=9)
             ax.legend(fontsize=7, loc="upper right")
-            fig.tight_layout()
             slug = lab.split(" ")[0].lower()
             plots.append(_save(fig, out, f"{cl['claim'].replace('.', '_')}-envelope-{slug}",
                                f"{ch.figures}, {lab}", f"{ch.title}, {lab}: e1 median and min-max envelope over the "
@@ -141,18 +144,19 @@ def draw_all(numbers: dict[str, Any], agg: Any, runs_root: Path, out: Path) -> l
                 groups[t["group"]].append(t["metric"])
         for gname, mets in groups.items():
             fig, axs = plt.subplots(1, len(mets), figsize=(max(4.0, 3.2 * len(mets)), 3.8), squeeze=False)
+            fig.subplots_adjust(left=0.08, right=0.98, bottom=0.42, top=0.88, wspace=0.35)
             for ax, m in zip(axs[0], mets):
                 cols = [COLORS["pd"] if r["kind"].startswith("pd") or r["kind"] == "aw_pd" else
                         COLORS["nn"] if r["kind"].startswith("nn") else COLORS["aw"] for r in rows]
-                _bars(ax, [_short(r["label"]) for r in rows], [r["stats"].get(m) for r in rows], cols, m)
+                _bars(ax, [_short(r) for r in rows], [r["stats"].get(m) for r in rows], cols, m)
             fig.suptitle(f"{ch.title}: {gname} (mean, 95 % interval over the seeds)", fontsize=9)
-            fig.tight_layout()
             plots.append(_save(fig, out, f"{cl['claim'].replace('.', '_')}-bars-{gname.replace(' ', '_')}",
-                               f"{ch.title}: {gname}", f"The table's {gname} columns as bars (mean and 95 % interval "
-                               "of the mean over the seeds).", sec))
+                           f"{ch.title}: {gname}", f"The table's {gname} columns as bars (mean and 95 % interval "
+                           "of the mean over the seeds).", sec))
         # 4. feasibility
         if cl["feasibility"]:
             fig, ax = plt.subplots(figsize=(4.5, 3.0))
+            fig.subplots_adjust(left=0.17, right=0.97, bottom=0.12, top=0.88)
             fs = cl["feasibility"]
             x = np.arange(len(fs))
             ax.bar(x, [f["peak"]["mean"] for f in fs], color="#7f7f7f")
@@ -162,15 +166,15 @@ def draw_all(numbers: dict[str, Any], agg: Any, runs_root: Path, out: Path) -> l
             ax.set_ylabel("peak |tau_needed| [N m]")
             ax.set_title(f"{ch.title.split(':')[0]}: torque the reference needs", fontsize=9)
             ax.legend(fontsize=7)
-            fig.tight_layout()
             plots.append(_save(fig, out, f"{cl['claim'].replace('.', '_')}-feasibility",
-                               f"{ch.title}: feasibility", "Peak torque the reference needs (the plant's inverse "
-                               "dynamics along x_d) per joint against the limit.", sec))
+                           f"{ch.title}: feasibility", "Peak torque the reference needs (the plant's inverse "
+                           "dynamics along x_d) per joint against the limit.", sec))
     # 5. actuators
     act = numbers.get("actuators")
     if act:
         for tab in act["tables"]:
             fig, ax = plt.subplots(figsize=(8, 3.6))
+            fig.subplots_adjust(left=0.08, right=0.98, bottom=0.28, top=0.9)
             x = np.arange(len(tab["rows"]))
             for k, (who, off) in enumerate((("pd", -0.2), ("nn", 0.2))):
                 st = [r[who]["stats"].get("e_rms") for r in tab["rows"]]
@@ -184,11 +188,11 @@ def draw_all(numbers: dict[str, Any], agg: Any, runs_root: Path, out: Path) -> l
             ax.set_ylabel("RMS e [rad]")
             ax.set_title(f"When does it help? {tab['label']}: RMS e per actuator model", fontsize=9)
             ax.legend(fontsize=7)
-            fig.tight_layout()
             plots.append(_save(fig, out, f"act-{tab['plant']}-bars", f"Actuator models, {tab['label']}",
-                               "Mean RMS e and its 95 % interval over the seeds, PD and NN at the text's gains, "
-                               "evaluated unchanged on each actuator model (no sensor noise).", "actuators"))
+                           "Mean RMS e and its 95 % interval over the seeds, PD and NN at the text's gains, "
+                           "evaluated unchanged on each actuator model (no sensor noise).", "actuators"))
             fig, axs = plt.subplots(2, 4, figsize=(11, 5), sharex=True, squeeze=False)
+            fig.subplots_adjust(left=0.06, right=0.98, bottom=0.08, top=0.88, hspace=0.35)
             for ax, (m, mlabel, extra) in zip(axs.flat, ACT_MODELS):
                 sweep = f"act-{m}" if extra else "act"
                 base = "gain" if extra else m
@@ -198,16 +202,16 @@ def draw_all(numbers: dict[str, Any], agg: Any, runs_root: Path, out: Path) -> l
             axs.flat[-1].axis("off")
             axs.flat[0].legend(fontsize=6)
             fig.suptitle(f"{tab['label']}: e1 over the seeds per actuator model (median, min-max band)", fontsize=9)
-            fig.tight_layout()
             plots.append(_save(fig, out, f"act-{tab['plant']}-envelopes", f"Actuator models, {tab['label']}: e1",
-                               "e1 median and min-max envelope over the seeds, PD vs NN, per actuator model.",
-                               "actuators"))
+                           "e1 median and min-max envelope over the seeds, PD vs NN, per actuator model.",
+                           "actuators"))
     # 6. gain study
     for gs in numbers["gain_study"]:
         for axis, ykey in (("lam", "Lambda"), ("S", "S (NN rate)")):
             r = np.asarray(gs[f"ratio_{axis}"], dtype=float)
             feas = np.asarray(gs[f"feasible_{axis}"], dtype=bool)
             fig, ax = plt.subplots(figsize=(5.2, 4.2))
+            fig.subplots_adjust(left=0.15, right=0.97, bottom=0.12, top=0.88)
             with np.errstate(all="ignore"):
                 lr = np.log10(r)
             vmax = max(0.5, float(np.nanmax(np.abs(lr)))) if np.isfinite(lr).any() else 1.0
@@ -228,10 +232,9 @@ def draw_all(numbers: dict[str, Any], agg: Any, runs_root: Path, out: Path) -> l
             ax.set_ylabel(f"{ykey} / the text's")
             ax.set_title(f"Sec. {gs['claim']} ({gs['experiment']}): NN/PD mean RMS e\n(boxed: feasible)", fontsize=9)
             fig.colorbar(im, ax=ax, label="log10(NN/PD)")
-            fig.tight_layout()
             plots.append(_save(fig, out, f"gain-{gs['claim'].replace('.', '_')}-{axis}",
-                               f"Gain study Sec. {gs['claim']}: K_v x {ykey}",
-                               f"NN/PD ratio of the mean RMS e over the gain seeds; blue: the NN helps. Boxed cells "
-                               f"are feasible (no run diverged and the PD's command is at a limit at most "
-                               f"{numbers['meta']['feasible_sat']:.0%} of the horizon).", "gain"))
+                           f"Gain study Sec. {gs['claim']}: K_v x {ykey}",
+                           f"NN/PD ratio of the mean RMS e over the gain seeds; blue: the NN helps. Boxed cells "
+                           f"are feasible (no run diverged and the PD's command is at a limit at most "
+                           f"{numbers['meta']['feasible_sat']:.0%} of the horizon).", "gain"))
     return plots
