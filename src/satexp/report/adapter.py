@@ -8,8 +8,8 @@ The adapter looks for the API in :mod:`satexp.optimize` (the package issue 15 ad
 
 * ``tuned_overrides(experiment, case, runs_dir=...) -> list[str] | None``: the ``--set`` lines of the best
   parameters of a finished study (the form ``satexp run`` accepts back), None when no study exists;
-* ``floor(experiment, case=..., runs_dir=...)``: an object or dict with ``metrics`` (the floor run's metrics,
-  ``e_rms`` among them);
+* ``floor(experiment, cases=[case], overrides=[...])``: a ``FloorRun`` (``solution.e_rms``, the floor's
+  RMS position error) or a dict with ``metrics`` holding ``e_rms``;
 * ``noise_overrides(experiment, case) -> list[str] | None``: the ``--set`` lines that put the stated,
   realistic sensor noise on that case.
 
@@ -74,19 +74,49 @@ def tuned_sets(experiment: str, case: str, runs_dir: Path) -> list[str] | Pendin
     return [str(s) for s in sets]
 
 
-def floor_metrics(experiment: str, case: str, runs_dir: Path) -> dict[str, float] | Pending:
-    """The optimal-control floor's metrics for the plant, reference and limits of ``case``, or :class:`Pending`."""
+def floor_metrics(experiment: str, case: str, runs_dir: Path, sets: list[str] | None = None,
+                  cache: dict[str, Any] | None = None) -> dict[str, float] | Pending:
+    """The optimal-control floor for the plant, reference, limits and horizon of ``case``, or :class:`Pending`.
+
+    Calls ``satexp.optimize.floor(experiment, cases=[case], overrides=sets)`` as issue 15's ``floor`` is
+    written (it returns a ``FloorRun`` whose ``solution.e_rms`` is the floor's RMS position error, the
+    metric ``e_rms`` of the controllers).  A solve is slow (IPOPT over the whole horizon), so the result is
+    kept in ``cache`` (the report keeps it in its runs directory, keyed by the code hash) and asked only once.
+
+    Returns
+    -------
+    dict of str to float or Pending
+        ``e_rms`` (and ``J``, ``solve_s``, ``iterations`` when given).
+    """
     fn = _api("floor")
     if fn is None:
         return Pending()
+    key = f"{MODULE}/{experiment}/{case}/{' '.join(sets or [])}"
+    if cache is not None and key in cache:
+        hit = cache[key]
+        return Pending(hit["pending"]) if "pending" in hit else dict(hit)
     try:
-        res = fn(experiment, case=case, runs_dir=runs_dir)
+        res = fn(experiment, cases=[case], overrides=list(sets or []))
     except Exception as e:
-        return Pending(f"not measured (floor: {type(e).__name__}: {e})")
-    m = res.get("metrics") if isinstance(res, dict) else getattr(res, "metrics", None)
-    if not isinstance(m, dict) or "e_rms" not in m:
-        return Pending("not measured (floor returned no e_rms)")
-    return {k: float(v) for k, v in m.items() if isinstance(v, (int, float))}
+        out: dict[str, float] | Pending = Pending(f"not measured (floor: {' '.join(str(e).split())})")
+    else:
+        if isinstance(res, dict):
+            m = res.get("metrics") or {}
+        else:
+            sol = getattr(res, "solution", None)
+            m = {"e_rms": getattr(sol, "e_rms", None), "J": getattr(sol, "J", None),
+                 "solve_s": getattr(sol, "solve_s", None), "iterations": getattr(sol, "iterations", None)}
+            if getattr(sol, "status", "ok") != "ok":
+                m = {"pending": f"not measured (IPOPT: {getattr(sol, 'ipopt_status', 'failed')})"}
+        if "pending" in m:
+            out = Pending(str(m["pending"]))
+        elif not isinstance(m.get("e_rms"), (int, float)):
+            out = Pending("not measured (the floor returned no e_rms)")
+        else:
+            out = {k: float(v) for k, v in m.items() if isinstance(v, (int, float))}
+    if cache is not None:
+        cache[key] = {"pending": out.why} if isinstance(out, Pending) else dict(out)
+    return out
 
 
 def noise_sets(experiment: str, case: str) -> list[str] | Pending:

@@ -31,12 +31,13 @@ import numpy as np
 from ..errors import SatexpError
 from . import adapter
 from .plan import (ACT_MODELS, ACT_PLANTS, AW_LABELS, AW_SCHEMES, CHAPTERS, FACTORS, FEASIBLE_SAT, VERDICT_RULE,
-                   Chapter, Reading, SweepDef, gain_axes, sweeps)
+                   MIN_GAIN, Chapter, Reading, SweepDef, gain_axes, sweeps)
 from .quotes import QUOTES
 
 FORMAT = "satexp-report/1"
 NUMBERS_FILE = "report.json"
 INDEX_FILE = "report-index.json"
+FLOOR_CACHE = "report-floor.json"
 
 
 def fmt(v: Any) -> str:
@@ -294,11 +295,13 @@ def _test(r: Reading, pd: dict[str, Any] | None, nn: dict[str, Any] | None) -> d
     out["ratio"] = ratio
     disjoint = nn["hi"] < pd["lo"]
     if r.test == "better":
-        out["passed"] = bool(disjoint)
+        out["passed"] = bool(disjoint and ratio <= MIN_GAIN)
     else:  # five
         out["passed"] = bool(disjoint and pd["mean"] >= 5.0 * nn["mean"])
     out["detail"] = f"NN/PD {fmt(ratio)}" + ("" if disjoint else ", intervals overlap" if nn["lo"] < pd["hi"]
                                            and nn["hi"] > pd["lo"] else ", NN worse")
+    if r.test == "better" and disjoint and ratio > MIN_GAIN:
+        out["detail"] += f", less than {100 * (1 - MIN_GAIN):.0f} % better"
     return out
 
 
@@ -319,7 +322,8 @@ def _verdict(tests: list[dict[str, Any]]) -> tuple[str, str]:
     return verdict, reason + "."
 
 
-def _claim(ch: Chapter, agg: _Agg, runs_root: Path, seed_run: dict[str, Any] | None) -> dict[str, Any]:
+def _claim(ch: Chapter, agg: _Agg, runs_root: Path, seed_run: dict[str, Any] | None, sets: list[str],
+           floor_cache: dict[str, Any]) -> dict[str, Any]:
     key = f"claim-{ch.claim}"
     rows = [agg.row("PD (the text's gains)", "pd", key, ch.pd), agg.row("NN (the text's gains)", "nn", key, ch.nn)]
     best = None
@@ -356,10 +360,10 @@ def _claim(ch: Chapter, agg: _Agg, runs_root: Path, seed_run: dict[str, Any] | N
                       "value": str(t) if isinstance(t, adapter.Pending) else
                       "tuned; its held-out sweep is not run by this version of the report",
                       "sets": None if isinstance(t, adapter.Pending) else t})
-    fl = adapter.floor_metrics(ch.experiment, ch.pd, runs_root)
+    fl = adapter.floor_metrics(ch.experiment, ch.pd, runs_root, sets, floor_cache)
     floor = None if isinstance(fl, adapter.Pending) else fl
     rows.append(_pending_row("floor (optimal control, CasADi + IPOPT)", "floor", str(fl)) if floor is None else
-                {"label": "floor (optimal control, CasADi + IPOPT)", "kind": "floor", "floor": floor, "stats": {}})
+                dict(_pending_row("floor (optimal control, CasADi + IPOPT)", "floor", ""), pending=None, floor=floor))
     for r in rows:
         e = r["stats"].get("e_rms")
         r["ratio_to_floor"] = (e["mean"] / floor["e_rms"] if floor and e and floor["e_rms"] > 0 else
@@ -392,7 +396,7 @@ def _claim(ch: Chapter, agg: _Agg, runs_root: Path, seed_run: dict[str, Any] | N
             "sweeps": {k: agg.ids[k] for k in (key, f"aw-{ch.claim}") if k in agg.ids}}
 
 
-def _actuators(agg: _Agg, runs_root: Path) -> dict[str, Any]:
+def _actuators(agg: _Agg, runs_root: Path, sets: list[str], floor_cache: dict[str, Any]) -> dict[str, Any]:
     tables = []
     for plant, plabel in ACT_PLANTS:
         rows = []
@@ -414,7 +418,7 @@ def _actuators(agg: _Agg, runs_root: Path) -> dict[str, Any]:
                 t = adapter.noise_sets("actuators", case)
                 pending[col] = str(t) if isinstance(t, adapter.Pending) else "noise block present; not run by " \
                                                                              "this report version"
-            fl = adapter.floor_metrics("actuators", f"{plant}-{base}_pd", runs_root)
+            fl = adapter.floor_metrics("actuators", f"{plant}-{base}_pd", runs_root, list(extra) + sets, floor_cache)
             pending["floor"] = str(fl) if isinstance(fl, adapter.Pending) else fmt(fl["e_rms"])
             rows.append({"model": m, "label": mlabel, "pd": pd, "nn": nn, "test": test, "pending": pending})
         tables.append({"plant": plant, "label": plabel, "rows": rows})
@@ -574,12 +578,19 @@ def build(opts: Options) -> dict[str, Any]:
             cases = [ch.pd, ch.nn] + (list(ch.arm) if ch.arm else [])
             seed_runs[ch.claim] = _seed_run(runs_root, ch.experiment, cases, list(opts.sets), opts.engine)
         agg = _Agg(runs_root, planned)
+        fc_path = runs_root / FLOOR_CACHE
+        floor_cache: dict[str, Any] = json.loads(fc_path.read_text()) if fc_path.is_file() else {}
         numbers: dict[str, Any] = {
             "format": FORMAT, "rule": VERDICT_RULE,
-            "claims": [_claim(ch, agg, runs_root, seed_runs.get(ch.claim)) for ch in chapters],
-            "actuators": _actuators(agg, runs_root) if actuators else None,
+            "claims": [_claim(ch, agg, runs_root, seed_runs.get(ch.claim), list(opts.sets), floor_cache)
+                       for ch in chapters],
+            "actuators": _actuators(agg, runs_root, list(opts.sets), floor_cache) if actuators else None,
             "gain_study": [g for g in (_gain(ch, agg) for ch in chapters) if g is not None],
         }
+        if floor_cache:
+            tmp = fc_path.with_name(fc_path.name + ".tmp")
+            tmp.write_text(json.dumps(floor_cache, indent=1))
+            os.replace(tmp, fc_path)
         numbers["meta"] = {"key": key, "code": code, "runs_dir": str(runs_root), "engine": opts.engine,
                            "seeds": [opts.seeds[0], opts.seeds[-1] + 1], "n_seeds": len(opts.seeds),
                            "gain_seeds": [opts.gain_seeds[0], opts.gain_seeds[-1] + 1],

@@ -32,7 +32,7 @@ class Reading:
     metric : str
         A metric of :func:`satexp.experiments.metrics.case_metrics`.
     test : str
-        ``better``: the NN's 95 % interval lies wholly below the PD's;
+        ``better``: the NN's 95 % interval lies wholly below the PD's and NN/PD <= :data:`MIN_GAIN`;
         ``five``: PD mean / NN mean >= 5 and the intervals are disjoint;
         ``pd_within``: the PD's upper 95 % bound is <= ``bound``.
     plant : str
@@ -53,7 +53,8 @@ class Reading:
 
 VERDICT_RULE = (
     "Each reading of a claim is a test on the 95 % intervals of the mean over the seeds: "
-    "'NN better' passes when the NN's interval lies wholly below the PD's; 'five times' passes when "
+    "'NN better' passes when the NN's interval lies wholly below the PD's and its mean is at least 5 % lower "
+    "(NN/PD <= 0.95: a difference one would see in the figure); 'five times' passes when "
     "mean(PD)/mean(NN) >= 5 and the intervals are disjoint; 'PD within 10 %' passes when the PD's upper bound "
     "is at most 0.1 rad (10 % of the 1 rad amplitude of both references). Only readings on the model the text "
     "simulates count (the coupled-arm readings are shown beside them). Verdict: **reproduced** when every "
@@ -169,6 +170,9 @@ ACT_MODELS: tuple[tuple[str, str, tuple[str, ...]], ...] = (
 slope set to 0.3 (a sweep of its own); the others are its cases ``<plant>-<model>_pd/_nn``."""
 
 ACT_PLANTS = (("pend", "pendulum (Sec. 3.5)"), ("flex", "flexible link (Sec. 6.6.1)"))
+
+MIN_GAIN = 0.95
+"""'NN better' needs mean(NN)/mean(PD) <= MIN_GAIN besides disjoint intervals."""
 
 FACTORS = (0.25, 0.5, 1.0, 2.0, 4.0)
 """Gain study: multiples of the text's value on each axis."""

@@ -1,0 +1,273 @@
+"""`satexp report`: regenerated from a small sweep, every number checked against the registry and the sweep
+aggregate, every image it links present, the figures equal to what `satexp show` / `satexp sweep-report` print.
+
+The report runs on 3 seeds (gain study: 2) over a 1 s horizon (``--set t_final=1``), so the whole module
+regenerates it once (module fixture) and reads it in each test.
+"""
+
+from __future__ import annotations
+
+import base64
+import json
+import math
+import re
+import sys
+import types
+from pathlib import Path
+from typing import Any
+
+import numpy as np
+import pytest
+
+from satexp import cli
+from satexp.report import adapter, build
+from satexp.report.quotes import QUOTES
+from satexp.runs.registry import Registry
+from satexp.runs.report import aggregate
+
+ROOT = Path(__file__).resolve().parents[1]
+TEXT_CANDIDATES = [ROOT.parent / "shared" / "seed" / "000_a546ff778e8d7929.txt",
+                   Path("/work/shared/seed/000_a546ff778e8d7929.txt")]
+ARGS = ["--seeds", "0:3", "--gain-seeds", "0:2", "--set", "t_final=1", "--no-progress"]
+
+
+def g4(v: float) -> str:
+    """Independent of the report's own formatter: 4 significant digits, as the CLI tables print."""
+    return f"{v:.4g}"
+
+
+def cell(st: dict[str, Any]) -> str:
+    return f"{g4(st['mean'])} [{g4(st['lo'])}, {g4(st['hi'])}]"
+
+
+@pytest.fixture(scope="module")
+def rep(tmp_path_factory: pytest.TempPathFactory) -> dict[str, Any]:
+    base = tmp_path_factory.mktemp("report")
+    out, runs = base / "out", base / "runs"
+    mp = pytest.MonkeyPatch()
+    mp.setattr(adapter, "MODULE", "satexp._no_issue15_here")  # issue 15's instruments absent: pending columns
+    try:
+        assert cli.main(["report", *ARGS, "--out", str(out), "--runs-dir", str(runs)]) == 0
+    finally:
+        mp.undo()
+    numbers = build.load_numbers(out)
+    return {"out": out, "runs": runs, "root": Path(numbers["meta"]["runs_dir"]), "n": numbers,
+            "md": (out / "report.md").read_text(encoding="utf-8"),
+            "html": (out / "report.html").read_text(encoding="utf-8")}
+
+
+def _registry_values(root: Path, sweep_id: str, g: int, case: str, metric: str) -> np.ndarray:
+    vals = []
+    for r in Registry(root).sweep_runs(sweep_id):
+        spec = json.loads(r["spec_json"])
+        if int(spec.get("grid_point", 0)) == g and r["cases"] == case and r["status"] == "ok":
+            v = r["metrics"][case].get(metric)
+            if v is not None:
+                vals.append(float(v))
+    return np.array(vals)
+
+
+def _section(md: str, anchor: str) -> str:
+    """The part of report.md from ``<a id="ANCHOR">`` to the next anchor."""
+    part = md.split(f'<a id="{anchor}"></a>', 1)[1]
+    return part.split('<a id="', 1)[0]
+
+
+def _md_line(md: str, *needles: str) -> str:
+    lines = [ln for ln in md.splitlines() if ln.startswith("|") and all(n in ln for n in needles)]
+    assert lines, f"no table line of report.md contains {needles}"
+    return lines[0]
+
+
+def test_quotes_are_the_dissertations_words() -> None:
+    text = next((p.read_text(encoding="utf-8") for p in TEXT_CANDIDATES if p.is_file()), None)
+    if text is None:
+        pytest.skip("the dissertation text (../shared) is not available on this machine")
+    flat = " ".join(text.split())
+    for claim, quotes in QUOTES.items():
+        for q in quotes:
+            assert " ".join(q.text.split()) in flat, f"claim {claim}: quote not verbatim in the text: {q.text!r}"
+
+
+def test_claim_tables_match_the_registry_and_the_sweep_aggregate(rep: dict[str, Any]) -> None:
+    from scipy import stats as sst
+
+    n, md, root = rep["n"], rep["md"], rep["root"]
+    aggs: dict[str, dict[tuple[int, str, str], Any]] = {}
+    checked = 0
+    for c in n["claims"]:
+        sec = _section(md, "sec-" + c["claim"].replace(".", "-"))
+        for r in c["rows"]:
+            if not r["stats"]:
+                continue
+            sid = r["sweep_id"]
+            if sid not in aggs:
+                aggs[sid] = {(s.grid_point, s.case, s.metric): s for s in aggregate(root, sid)[1]}
+            line = _md_line(sec, f"| {r['label']}", f"`{r['case']}`")
+            for m in c["metrics"]:
+                st = r["stats"][m]
+                a = aggs[sid][(r["grid_point"], r["case"], m)]
+                assert (st["mean"], st["lo"], st["hi"], st["n"]) == (a.mean, a.ci95_lo, a.ci95_hi, a.n)
+                v = _registry_values(root, sid, r["grid_point"], r["case"], m)  # independent of aggregate()
+                assert v.size == st["n"] == 3
+                assert st["mean"] == pytest.approx(v.mean(), rel=1e-12, abs=1e-15)
+                half = sst.t.ppf(0.975, v.size - 1) * v.std(ddof=1) / math.sqrt(v.size)
+                assert st["hi"] - st["mean"] == pytest.approx(half, rel=1e-9, abs=1e-12)
+                assert cell(st) in line, f"{c['claim']} {r['label']} {m}: {cell(st)} not in {line}"
+                checked += 1
+        for t in c["tests"]:
+            if t["pd"] and t["nn"]:
+                line = _md_line(sec, f"| {t['label']} |")
+                assert cell(t["pd"]) in line and cell(t["nn"]) in line
+                if t["ratio"] is not None:
+                    assert g4(t["nn"]["mean"] / t["pd"]["mean"]) in line
+        for f in c["feasibility"]:
+            peak = aggs[c["sweeps"][f"claim-{c['claim']}"]][(0, c["rows"][0]["case"], f"tau_needed{f['joint']}_peak")]
+            assert f["peak"]["mean"] == peak.mean
+            assert _md_line(sec, f"| {f['joint']} | {g4(peak.mean)} |")
+    assert checked >= 4 * 2 * 5
+
+
+def test_verdicts_follow_the_stated_rule(rep: dict[str, Any]) -> None:
+    for c in rep["n"]["claims"]:
+        passed = []
+        for t in c["tests"]:
+            pd, nn = t["pd"], t["nn"]
+            if t["key"].endswith("pd10"):
+                ok = pd["hi"] <= 0.1
+            elif "five" in t["label"]:
+                ok = nn["hi"] < pd["lo"] and pd["mean"] >= 5 * nn["mean"]
+            else:
+                ok = nn["hi"] < pd["lo"] and nn["mean"] <= 0.95 * pd["mean"]
+            assert t["passed"] == ok, (c["claim"], t["label"])
+            if t["plant"] == "text":
+                passed.append(ok)
+        want = "reproduced" if all(passed) else "partly reproduced" if any(passed) else "not reproduced"
+        assert c["verdict"] == want
+        assert f"**Verdict: {want}.**" in _section(rep["md"], "sec-" + c["claim"].replace(".", "-"))
+    assert "## How a verdict is reached" in rep["md"] and "wholly below" in rep["md"]
+
+
+def test_actuator_and_gain_tables_match_the_aggregates(rep: dict[str, Any]) -> None:
+    n, md, root = rep["n"], rep["md"], rep["root"]
+    act = n["actuators"]
+    labels = [r["label"] for r in act["tables"][0]["rows"]]
+    assert labels == ["saturation, m = 1 (nominal)", "saturation, m = 0.5", "saturation, m = 0.3", "dead zone",
+                      "backlash", "rate limit", "lock-in-place at 5 s"]
+    for tab in act["tables"]:
+        for r in tab["rows"]:
+            for who in ("pd", "nn"):
+                st = r[who]["stats"]["e_rms"]
+                v = _registry_values(root, r[who]["sweep_id"], 0, r[who]["case"], "e_rms")
+                assert st["mean"] == pytest.approx(v.mean(), rel=1e-12)
+            assert cell(r["pd"]["stats"]["e_rms"]) in _md_line(md, f"| {r['label']} | {cell(r['pd']['stats']['e_rms'])}")
+    # m = 0.3 is the m = 0.5 case with the slope set: its parameters say so
+    spec = json.loads(Registry(root).sweep_runs(act["sweeps"]["act-gain03"])[0]["spec_json"])
+    assert next(iter(spec["cases"].values()))["params"]["actuator"]["slope"] == 0.3
+    assert len(n["gain_study"]) == 3
+    for g in n["gain_study"]:
+        a = {(s.grid_point, s.case, s.metric): s for s in aggregate(root, g["sweeps"]["lam"])[1]}
+        pd_case = "pd"
+        for i in range(5):
+            for j in range(5):
+                pd = a[(i * 5 + j, pd_case, "e_rms")].mean
+                nn = a[(i * 5 + j, "nn", "e_rms")].mean
+                assert g["ratio_lam"][i, j] == pytest.approx(nn / pd, rel=1e-12)
+        row = _md_line(_section(md, "gain").split(f"`{g['experiment']}`", 1)[1], f"| {g['Kv'][2]} | ")
+        assert g4(g["ratio_lam"][2, 2]) in row
+        assert isinstance(g["ratio_S"], np.ndarray) and g["ratio_S"].shape == (5, 5)
+        assert g["feasible_lam"].dtype == bool
+
+
+def test_every_linked_image_exists_and_html_is_self_contained(rep: dict[str, Any]) -> None:
+    out, md, html = rep["out"], rep["md"], rep["html"]
+    pngs = re.findall(r"!\[[^\]]*\]\((img/[^)]+\.png)\)", md)
+    svgs = re.findall(r"\[SVG\]\((img/[^)]+\.svg)\)", md)
+    assert len(pngs) >= 20 and len(svgs) == len(pngs)
+    for f in pngs:
+        assert (out / f).read_bytes()[:8] == b"\x89PNG\r\n\x1a\n", f
+    for f in svgs:
+        assert b"<svg" in (out / f).read_bytes()[:2000], f
+    assert 'src="img/' not in html and "<img" in html
+    uris = re.findall(r'src="data:image/png;base64,([^"]+)"', html)
+    assert len(uris) == len(pngs)
+    assert base64.b64decode(uris[0])[:8] == b"\x89PNG\r\n\x1a\n"
+    assert "<table>" in html and "Verdict:" in html
+
+
+def test_figures_equal_sweep_report_and_show(rep: dict[str, Any], capsys: pytest.CaptureFixture[str]) -> None:
+    n, root = rep["n"], rep["root"]
+    c = n["claims"][0]
+    pd, nn = c["rows"][0], c["rows"][1]
+    capsys.readouterr()
+    assert cli.main(["sweep-report", pd["sweep_id"], "--metric", "e1_rms", "--runs-dir", str(root)]) == 0
+    out = capsys.readouterr().out
+    for r in (pd, nn):
+        st = r["stats"]["e1_rms"]
+        line = next(ln for ln in out.splitlines() if f" {r['case']} " in ln and "e1_rms" in ln)
+        assert g4(st["mean"]) in line and f"[{g4(st['lo'])}, {g4(st['hi'])}]" in line, line
+    run = c["seed_run"]
+    assert cli.main(["show", run["run_id"], "--runs-dir", str(root)]) == 0
+    out = capsys.readouterr().out
+    line = next(ln for ln in out.splitlines() if ln.strip("│|┃ ").startswith("e1_rms "))
+    quoted = re.search(r"pd e1_rms = (\S+), nn e1_rms = (\S+)\.", rep["md"])
+    assert quoted and quoted.group(1) in line.split() and quoted.group(2) in line.split(), line
+
+
+def test_pending_columns_say_so_and_never_show_a_number(rep: dict[str, Any]) -> None:
+    md = rep["md"]
+    for c in rep["n"]["claims"]:
+        assert all(t["value"] == adapter.PENDING and t["sets"] is None for t in c["tuned"])
+        floor = [r for r in c["rows"] if r["kind"] == "floor"][0]
+        assert floor["pending"] == adapter.PENDING
+        assert all(r["ratio_to_floor"] == adapter.PENDING for r in c["rows"])
+    line = _md_line(md, "| floor (optimal control")
+    assert re.search(r"\d", line.replace("issue 15", "")) is None, line
+    noise = _md_line(md, "| saturation, m = 0.5 |")
+    assert "no sensor-noise block" in noise
+
+
+def test_unchanged_report_is_reused_and_the_floor_plugs_in(rep: dict[str, Any], monkeypatch: pytest.MonkeyPatch,
+                                                          capsys: pytest.CaptureFixture[str]) -> None:
+    out, runs, root = rep["out"], rep["runs"], rep["root"]
+    monkeypatch.setattr(adapter, "MODULE", "satexp._no_issue15_here")
+    before = (out / "report.json").read_bytes()
+    nrows = Registry(root).count()
+    capsys.readouterr()
+    assert cli.main(["report", *ARGS, "--out", str(out), "--runs-dir", str(runs)]) == 0
+    assert "nothing changed, reused" in capsys.readouterr().out
+    assert (out / "report.json").read_bytes() == before and Registry(root).count() == nrows
+    # a stand-in for issue 15's API: the floor column fills in, no run is recomputed
+    fake = types.ModuleType("satexp._fake_optimize")
+    fake.floor = lambda experiment, cases, overrides: {"metrics": {"e_rms": 0.01}}  # type: ignore[attr-defined]
+    monkeypatch.setitem(sys.modules, "satexp._fake_optimize", fake)
+    monkeypatch.setattr(adapter, "MODULE", "satexp._fake_optimize")
+    import satexp
+
+    n2 = satexp.report(seeds="0:3", gain_seeds="0:2", sets=["t_final=1"], out=out.parent / "out2", runs_dir=runs,
+                       plots=False)
+    assert Registry(root).count() == nrows and n2["meta"]["reused"] is False
+    pd = n2["claims"][0]["rows"][0]
+    assert pd["ratio_to_floor"] == pytest.approx(pd["stats"]["e_rms"]["mean"] / 0.01, rel=1e-12)
+    assert n2["claims"][0]["tuned"][0]["value"] == adapter.PENDING  # tuned_overrides still absent
+
+
+def test_python_api_returns_plain_structures(rep: dict[str, Any]) -> None:
+    import satexp
+
+    n = satexp.report(seeds="0:3", gain_seeds="0:2", sets=["t_final=1"], out=rep["out"], runs_dir=rep["runs"])
+    assert n["meta"]["reused"] is True
+    assert isinstance(n["claims"], list) and isinstance(n["claims"][0]["rows"][0]["stats"]["e_rms"]["mean"], float)
+    assert isinstance(n["gain_study"][0]["ratio_lam"], np.ndarray)
+
+
+@pytest.mark.parametrize("argv, words", [
+    (["report", "nosuch"], ["unknown experiment", "nosuch"]),
+    (["report", "--seeds", "5:2"], ["--seeds", "empty"]),
+    (["report", "pendulum", "--set", "nn.nosuch=1"], ["nosuch"]),
+])
+def test_bad_report_arguments_one_line(tmp_path: Path, argv: list[str], words: list[str],
+                                       capsys: pytest.CaptureFixture[str]) -> None:
+    rc = cli.main([*argv, "--out", str(tmp_path / "o"), "--runs-dir", str(tmp_path / "r"), "--no-progress"])
+    err = capsys.readouterr().err.strip()
+    assert rc == 2 and len(err.splitlines()) == 1 and all(w in err for w in words), err
