@@ -38,7 +38,7 @@ binding: $(LIB)
 	SATEXP_CFLAGS="$(CSTD) $(CFLAGS) $(FPFLAGS)" $(PYTHON) src/satexp/engines/_build_ffi.py
 
 install: binding
-	@$(PYTHON) -c "import numpy, cffi, rerun, rich, setuptools, wheel" 2>/dev/null || $(PYTHON) -m pip install -q --root-user-action=ignore --disable-pip-version-check "numpy>=1.26" "cffi>=1.17" "rerun-sdk==0.41.0" "rich>=13" "setuptools>=68" wheel
+	@$(PYTHON) -c "import numpy, cffi, rerun, rich, setuptools, wheel, jinja2, markdown, matplotlib, scipy" 2>/dev/null || $(PYTHON) -m pip install -q --root-user-action=ignore --disable-pip-version-check "numpy>=1.26" "cffi>=1.17" "rerun-sdk==0.41.0" "rich>=13" "setuptools>=68" wheel "jinja2>=3.1" "markdown>=3.5" "matplotlib>=3.8" "scipy>=1.11"
 	$(PYTHON) -m pip install -q --root-user-action=ignore --disable-pip-version-check --no-build-isolation --no-deps -e .
 	@command -v pyenv >/dev/null 2>&1 && pyenv rehash || true
 

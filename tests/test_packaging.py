@@ -64,6 +64,7 @@ def test_wheel_installs_and_runs_outside_the_checkout(tmp_path):
     names = zipfile.ZipFile(whl).namelist()
     assert [n for n in names if n.startswith("satexp/_sx") and n.endswith(".so")], names
     assert sum(n.endswith(".toml") and n.startswith("satexp/experiments/") for n in names) >= len(EXPERIMENTS)
+    assert "satexp/report/templates/report.md.j2" in names, "the report templates are package data"
 
     venv = tmp_path / "venv"
     _run([sys.executable, "-m", "venv", "--system-site-packages", str(venv)], cwd=tmp_path, env=env)
