@@ -217,7 +217,7 @@ def test_figures_equal_sweep_report_and_show(rep: dict[str, Any], capsys: pytest
 def test_pending_columns_say_so_and_never_show_a_number(rep: dict[str, Any]) -> None:
     md = rep["md"]
     for c in rep["n"]["claims"]:
-        assert all(t["value"] == adapter.PENDING and t["sets"] is None for t in c["tuned"])
+        assert all(t["pending"] == adapter.PENDING and t["sets"] is None for t in c["tuned"])
         floor = [r for r in c["rows"] if r["kind"] == "floor"][0]
         assert floor["pending"] == adapter.PENDING
         assert all(r["ratio_to_floor"] == adapter.PENDING for r in c["rows"])
@@ -237,19 +237,29 @@ def test_unchanged_report_is_reused_and_the_floor_plugs_in(rep: dict[str, Any], 
     assert cli.main(["report", *ARGS, "--out", str(out), "--runs-dir", str(runs)]) == 0
     assert "nothing changed, reused" in capsys.readouterr().out
     assert (out / "report.json").read_bytes() == before and Registry(root).count() == nrows
-    # a stand-in for issue 15's API: the floor column fills in, no run is recomputed
+    # a stand-in for issue 15's API: the floor and one tuned controller fill in, nothing else is recomputed
     fake = types.ModuleType("satexp._fake_optimize")
     fake.floor = lambda experiment, cases, overrides: {"metrics": {"e_rms": 0.01}}  # type: ignore[attr-defined]
+    fake.tuned_overrides = (lambda experiment, case, runs_dir:  # type: ignore[attr-defined]
+                            ["controller.Kv=[20.0]"] if (experiment, case) == ("pendulum", "pd") else None)
     monkeypatch.setitem(sys.modules, "satexp._fake_optimize", fake)
     monkeypatch.setattr(adapter, "MODULE", "satexp._fake_optimize")
     import satexp
 
     n2 = satexp.report(seeds="0:3", gain_seeds="0:2", sets=["t_final=1"], out=out.parent / "out2", runs_dir=runs,
                        plots=False)
-    assert Registry(root).count() == nrows and n2["meta"]["reused"] is False
+    assert n2["meta"]["reused"] is False
+    assert Registry(root).count() == nrows + 3  # the tuned PD on the 3 seeds, nothing else
     pd = n2["claims"][0]["rows"][0]
     assert pd["ratio_to_floor"] == pytest.approx(pd["stats"]["e_rms"]["mean"] / 0.01, rel=1e-12)
-    assert n2["claims"][0]["tuned"][0]["value"] == adapter.PENDING  # tuned_overrides still absent
+    tuned = n2["claims"][0]["tuned"]
+    assert tuned[0]["sets"] == ["controller.Kv=[20.0]"] and "not tuned yet" in tuned[1]["pending"]
+    rows = Registry(root).sweep_runs(tuned[0]["sweep_id"])
+    assert [json.loads(r["spec_json"])["cases"]["pd"]["params"]["controller"]["Kv"] for r in rows] == [[20.0]] * 3
+    v = np.array([r["metrics"]["pd"]["e_rms"] for r in rows])
+    assert tuned[0]["stats"]["e_rms"]["mean"] == pytest.approx(v.mean(), rel=1e-12)
+    md2 = (out.parent / "out2" / "report.md").read_text(encoding="utf-8")
+    assert cell(tuned[0]["stats"]["e_rms"]) in _md_line(md2, "| PD (tuned gains) |")
 
 
 def test_python_api_returns_plain_structures(rep: dict[str, Any]) -> None:

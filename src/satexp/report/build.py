@@ -129,6 +129,54 @@ def _selected(opts: Options) -> tuple[list[Chapter], bool]:
     return chs, (not sel or "actuators" in sel)
 
 
+# ------------------------------------------------------------------ issue 15's instruments
+def _controllers(ch: Chapter) -> list[tuple[str, str, str]]:
+    """(experiment, case, label) of every controller of a claim table."""
+    out = [(ch.experiment, ch.pd, "PD"), (ch.experiment, ch.nn, "NN")]
+    if ch.aw_group:
+        out += [("antiwindup", f"{ch.aw_group}_{s}", AW_LABELS[s]) for s in AW_SCHEMES]
+    return out
+
+
+def _instruments(chapters: list[Chapter], actuators: bool, runs_dir: Path, t_final: dict[str, float],
+                 user: tuple[str, ...]) -> tuple[dict[str, Any], list[SweepDef]]:
+    """What the adapter gives now (tuned ``--set`` lines, noise ``--set`` lines, or pending reasons), and the
+    sweeps that evaluate them on the report's seeds."""
+    got: dict[str, Any] = {}
+    defs: list[SweepDef] = []
+
+    def ask(kind: str, exp: str, case: str) -> list[str] | adapter.Pending:
+        k = f"{kind}/{exp}/{case}"
+        if k not in got:
+            v = adapter.tuned_sets(exp, case, runs_dir) if kind == "tuned" else adapter.noise_sets(exp, case)
+            got[k] = v
+        return got[k]  # type: ignore[no-any-return]
+
+    for ch in chapters:
+        for exp, case, _ in _controllers(ch):
+            t = ask("tuned", exp, case)
+            if not isinstance(t, adapter.Pending):
+                extra = (f"t_final={t_final[ch.experiment]!r}",) if exp == "antiwindup" else ()
+                defs.append(SweepDef(f"tuned-{ch.claim}-{case}", exp, (case,), (), extra + tuple(t) + user,
+                                     "main", "none"))
+    if actuators:
+        for plant, _ in ACT_PLANTS:
+            for m, _, extra in ACT_MODELS:
+                base = "gain" if extra else m
+                for c in ("pd", "nn"):
+                    case = f"{plant}-{base}_{c}"
+                    for kind, src in (("tuned", f"{plant}-sat_{c}"), ("retuned", case)):
+                        t = ask("tuned", "actuators", src)
+                        if not isinstance(t, adapter.Pending):
+                            defs.append(SweepDef(f"act-{kind}-{plant}-{m}-{c}", "actuators", (case,), (),
+                                                 extra + tuple(t) + user, "main", "none"))
+                    nz = ask("noise", "actuators", case)
+                    if not isinstance(nz, adapter.Pending):
+                        defs.append(SweepDef(f"act-noise-{plant}-{m}-{c}", "actuators", (case,), (),
+                                             extra + tuple(nz) + user, "main", "none"))
+    return got, defs
+
+
 # ------------------------------------------------------------------ planning
 @dataclass
 class Planned:
@@ -139,7 +187,18 @@ class Planned:
     seeds: list[int]
 
 
-def _plan_all(opts: Options, chapters: list[Chapter], actuators: bool) -> tuple[list[Planned], dict[str, float]]:
+def horizons(opts: Options, chapters: list[Chapter]) -> dict[str, float]:
+    """Each chapter experiment's horizon, resolved with the user's ``--set`` (its antiwindup sweep's too)."""
+    from ..experiments import load_experiment
+    from ..experiments.spec import parse_override
+
+    over = [parse_override(s) for s in opts.sets]
+    return {ch.experiment: float(load_experiment(ch.experiment).resolve(over, cases=[ch.pd])[ch.pd].t_final)
+            for ch in chapters}
+
+
+def _plan_all(opts: Options, chapters: list[Chapter], actuators: bool,
+              extra: list[SweepDef] | None = None) -> tuple[list[Planned], dict[str, float]]:
     from ..experiments import load_experiment
     from ..experiments.spec import parse_override
     from ..runs.sweep import plan
@@ -155,8 +214,8 @@ def _plan_all(opts: Options, chapters: list[Chapter], actuators: bool) -> tuple[
     keys = {f"claim-{c.claim}" for c in chapters} | {f"aw-{c.claim}" for c in chapters}
     keys |= {f"gain-{c.claim}-lam" for c in chapters} | {f"gain-{c.claim}-S" for c in chapters}
     out: list[Planned] = []
-    for d in sweeps(t_final, user, opts.gain_study):
-        if not (d.key in keys or (actuators and d.key.startswith("act"))):
+    for d in sweeps(t_final, user, opts.gain_study) + list(extra or []):
+        if not (d.key in keys or d.key.startswith("tuned-") or (actuators and d.key.startswith("act"))):
             continue
         seeds = opts.seeds if d.seeds == "main" else opts.gain_seeds
         spec = specs.setdefault(d.experiment, load_experiment(d.experiment))
@@ -323,7 +382,7 @@ def _verdict(tests: list[dict[str, Any]]) -> tuple[str, str]:
 
 
 def _claim(ch: Chapter, agg: _Agg, runs_root: Path, seed_run: dict[str, Any] | None, sets: list[str],
-           floor_cache: dict[str, Any]) -> dict[str, Any]:
+           floor_cache: dict[str, Any], instruments: dict[str, Any]) -> dict[str, Any]:
     key = f"claim-{ch.claim}"
     rows = [agg.row("PD (the text's gains)", "pd", key, ch.pd), agg.row("NN (the text's gains)", "nn", key, ch.nn)]
     best = None
@@ -350,21 +409,21 @@ def _claim(ch: Chapter, agg: _Agg, runs_root: Path, seed_run: dict[str, Any] | N
         rows.append(agg.row(f"PD, {lab}", "pd_extra", key, a))
         rows.append(agg.row(f"NN, {lab}", "nn_extra", key, b))
     # tuned gains and the floor, through the adapter
-    controllers = [(ch.experiment, ch.pd, "PD"), (ch.experiment, ch.nn, "NN")]
-    if ch.aw_group:
-        controllers += [("antiwindup", f"{ch.aw_group}_{s}", AW_LABELS[s]) for s in AW_SCHEMES]
     tuned = []
-    for exp, case, lab in controllers:
-        t = adapter.tuned_sets(exp, case, runs_root)
-        tuned.append({"label": lab, "experiment": exp, "case": case,
-                      "value": str(t) if isinstance(t, adapter.Pending) else
-                      "tuned; its held-out sweep is not run by this version of the report",
-                      "sets": None if isinstance(t, adapter.Pending) else t})
+    for exp, case, lab in _controllers(ch):
+        t = instruments.get(f"tuned/{exp}/{case}", adapter.Pending())
+        k = f"tuned-{ch.claim}-{case}"
+        if isinstance(t, adapter.Pending) or k not in agg.ids:
+            tuned.append(dict(_pending_row(f"{lab} (tuned gains)", "tuned", str(t)), experiment=exp, case=case,
+                              sets=None))
+        else:
+            tuned.append(dict(agg.row(f"{lab} (tuned gains)", "tuned", k, case), experiment=exp, pending=None,
+                              sets=list(t)))
     fl = adapter.floor_metrics(ch.experiment, ch.pd, runs_root, sets, floor_cache)
     floor = None if isinstance(fl, adapter.Pending) else fl
     rows.append(_pending_row("floor (optimal control, CasADi + IPOPT)", "floor", str(fl)) if floor is None else
                 dict(_pending_row("floor (optimal control, CasADi + IPOPT)", "floor", ""), pending=None, floor=floor))
-    for r in rows:
+    for r in rows + tuned:
         e = r["stats"].get("e_rms")
         r["ratio_to_floor"] = (e["mean"] / floor["e_rms"] if floor and e and floor["e_rms"] > 0 else
                                None if floor else adapter.PENDING)
@@ -396,7 +455,8 @@ def _claim(ch: Chapter, agg: _Agg, runs_root: Path, seed_run: dict[str, Any] | N
             "sweeps": {k: agg.ids[k] for k in (key, f"aw-{ch.claim}") if k in agg.ids}}
 
 
-def _actuators(agg: _Agg, runs_root: Path, sets: list[str], floor_cache: dict[str, Any]) -> dict[str, Any]:
+def _actuators(agg: _Agg, runs_root: Path, sets: list[str], floor_cache: dict[str, Any],
+               instruments: dict[str, Any]) -> dict[str, Any]:
     tables = []
     for plant, plabel in ACT_PLANTS:
         rows = []
@@ -407,28 +467,32 @@ def _actuators(agg: _Agg, runs_root: Path, sets: list[str], floor_cache: dict[st
             nn = agg.row("NN", "nn", sweep, f"{plant}-{base}_nn")
             test = _test(Reading("e_rms", "RMS e: NN better", "whole horizon", "e_rms", "better"),
                          pd["stats"].get("e_rms"), nn["stats"].get("e_rms"))
-            pending: dict[str, str] = {}
-            for col, case in (("pd_tuned", f"{plant}-sat_pd"), ("nn_tuned", f"{plant}-sat_nn")):
-                t = adapter.tuned_sets("actuators", case, runs_root)
-                pending[col] = str(t) if isinstance(t, adapter.Pending) else "tuned; not run by this report version"
-            for col, case in (("pd_retuned", f"{plant}-{base}_pd"), ("nn_retuned", f"{plant}-{base}_nn")):
-                t = adapter.tuned_sets("actuators", case, runs_root)
-                pending[col] = str(t) if isinstance(t, adapter.Pending) else "tuned; not run by this report version"
-            for col, case in (("pd_noise", f"{plant}-{base}_pd"), ("nn_noise", f"{plant}-{base}_nn")):
-                t = adapter.noise_sets("actuators", case)
-                pending[col] = str(t) if isinstance(t, adapter.Pending) else "noise block present; not run by " \
-                                                                             "this report version"
+            cols: dict[str, str] = {}
+            col_stats: dict[str, Any] = {}
+            for c in ("pd", "nn"):
+                case = f"{plant}-{base}_{c}"
+                for kind, src, ask in (("tuned", f"{plant}-sat_{c}", "tuned"), ("retuned", case, "tuned"),
+                                       ("noise", case, "noise")):
+                    v = instruments.get(f"{ask}/actuators/{src}", adapter.Pending())
+                    k = f"act-{kind}-{plant}-{m}-{c}"
+                    if isinstance(v, adapter.Pending) or k not in agg.ids:
+                        cols[f"{c}_{kind}"], col_stats[f"{c}_{kind}"] = str(v), None
+                    else:
+                        st = agg.row("", kind, k, case)
+                        col_stats[f"{c}_{kind}"] = dict(st, sets=list(v))
+                        cols[f"{c}_{kind}"] = _cell(st["stats"].get("e_rms"))
             fl = adapter.floor_metrics("actuators", f"{plant}-{base}_pd", runs_root, list(extra) + sets, floor_cache)
-            pending["floor"] = str(fl) if isinstance(fl, adapter.Pending) else fmt(fl["e_rms"])
-            rows.append({"model": m, "label": mlabel, "pd": pd, "nn": nn, "test": test, "pending": pending})
+            cols["floor"] = str(fl) if isinstance(fl, adapter.Pending) else fmt(fl["e_rms"])
+            rows.append({"model": m, "label": mlabel, "pd": pd, "nn": nn, "test": test, "cols": cols,
+                         "col_stats": col_stats})
         tables.append({"plant": plant, "label": plabel, "rows": rows})
     helps = [f"{t['label']}: {r['label']}" for t in tables for r in t["rows"] if r["test"]["passed"]]
-    noise = adapter.noise_sets("actuators", "pend-gain_pd")
+    noise = instruments.get("noise/actuators/pend-gain_pd", adapter.Pending())
     return {"tables": tables, "nn_better": helps,
             "sweeps": {k: v for k, v in agg.ids.items() if k.startswith("act")},
             "quotes": [{"section": q.section, "text": q.text} for q in QUOTES["actuators"]],
             "noise_statement": (str(noise) if isinstance(noise, adapter.Pending) else
-                                "noise block present; its sweeps are not run by this report version")}
+                                "with the noise block's stated level (columns 'with noise')")}
 
 
 def _gain(ch: Chapter, agg: _Agg) -> dict[str, Any] | None:
@@ -535,7 +599,10 @@ def build(opts: Options) -> dict[str, Any]:
     # the code (both hashed), so the key is found without resolving anything -- the reuse path stays fast.
     used = sorted({c.experiment for c in chapters} | ({"antiwindup"} if any(c.aw_group for c in chapters) else
                                                       set()) | ({"actuators"} if actuators else set()))
+    t_final = horizons(opts, chapters)
+    instruments, extra_defs = _instruments(chapters, actuators, opts.runs_dir, t_final, tuple(opts.sets))
     key_doc = {"format": FORMAT, "code": code, "report_code": _report_code_hash(), "engine": opts.engine,
+               "instruments": {k: (v if isinstance(v, list) else str(v)) for k, v in instruments.items()},
                "specs": {e: hashlib.sha256(experiment_path(e).read_bytes()).hexdigest() for e in used},
                "seeds": opts.seeds, "gain_seeds": opts.gain_seeds, "sets": opts.sets,
                "experiments": sorted(opts.experiments), "gain_study": opts.gain_study, "plots": opts.plots,
@@ -554,7 +621,7 @@ def build(opts: Options) -> dict[str, Any]:
             meta["reused"] = True
             meta["wall_s"] = time.perf_counter() - t0
             return old
-    planned, _t = _plan_all(opts, chapters, actuators)
+    planned, _t = _plan_all(opts, chapters, actuators, extra_defs)
     reg.ensure()
     todo = [p for p in planned if not _complete(reg, p.plan)]
     total = sum(p.plan.n_runs - len(reg.finished_ids(p.plan.sweep_id)) if reg.sweep(p.plan.sweep_id) else
@@ -582,9 +649,10 @@ def build(opts: Options) -> dict[str, Any]:
         floor_cache: dict[str, Any] = json.loads(fc_path.read_text()) if fc_path.is_file() else {}
         numbers: dict[str, Any] = {
             "format": FORMAT, "rule": VERDICT_RULE,
-            "claims": [_claim(ch, agg, runs_root, seed_runs.get(ch.claim), list(opts.sets), floor_cache)
-                       for ch in chapters],
-            "actuators": _actuators(agg, runs_root, list(opts.sets), floor_cache) if actuators else None,
+            "claims": [_claim(ch, agg, runs_root, seed_runs.get(ch.claim), list(opts.sets), floor_cache,
+                              instruments) for ch in chapters],
+            "actuators": _actuators(agg, runs_root, list(opts.sets), floor_cache, instruments) if actuators
+            else None,
             "gain_study": [g for g in (_gain(ch, agg) for ch in chapters) if g is not None],
         }
         if floor_cache:
