@@ -167,15 +167,20 @@ def test_actuator_and_gain_tables_match_the_aggregates(rep: dict[str, Any]) -> N
     assert len(n["gain_study"]) == 3
     for g in n["gain_study"]:
         a = {(s.grid_point, s.case, s.metric): s for s in aggregate(root, g["sweeps"]["lam"])[1]}
-        pd_case = "pd"
-        for i in range(5):
-            for j in range(5):
-                pd = a[(i * 5 + j, pd_case, "e_rms")].mean
-                nn = a[(i * 5 + j, "nn", "e_rms")].mean
+        k = len(g["factors"])
+        i1 = g["factors"].index(1.0)  # the text's gains
+        s_agg = {(s.grid_point, s.case, s.metric): s for s in aggregate(root, g["sweeps"]["S"])[1]}
+        for i in range(k):
+            for j in range(k):
+                pd = a[(i * k + j, "pd", "e_rms")].mean
+                nn = a[(i * k + j, "nn", "e_rms")].mean
                 assert g["ratio_lam"][i, j] == pytest.approx(nn / pd, rel=1e-12)
-        row = _md_line(_section(md, "gain").split(f"`{g['experiment']}`", 1)[1], f"| {g['Kv'][2]} | ")
-        assert g4(g["ratio_lam"][2, 2]) in row
-        assert isinstance(g["ratio_S"], np.ndarray) and g["ratio_S"].shape == (5, 5)
+                pd_text = a[(i * k + i1, "pd", "e_rms")].mean  # the S grid's PD: the text's Lambda
+                assert g["ratio_S"][i, j] == pytest.approx(s_agg[(i * k + j, "nn", "e_rms")].mean / pd_text,
+                                                           rel=1e-12)
+        row = _md_line(_section(md, "gain").split(f"`{g['experiment']}`", 1)[1], f"| {g['Kv'][i1]} | ")
+        assert g4(g["ratio_lam"][i1, i1]) in row
+        assert isinstance(g["ratio_S"], np.ndarray) and g["ratio_S"].shape == (k, k)
         assert g["feasible_lam"].dtype == bool
 
 

@@ -329,11 +329,9 @@ def _pending_row(label: str, kind: str, why: str) -> dict[str, Any]:
 
 
 def _cell(st: dict[str, Any] | None) -> str:
-    if not st:
-        return "-"
-    if st.get("n", 0) < st.get("n_runs", 0) and st.get("n", 0) == 0:
-        return "diverged"
-    return f"{fmt(st['mean'])} [{fmt(st['lo'])}, {fmt(st['hi'])}]"
+    from .render import _cell as cell
+
+    return cell(st)
 
 
 def _test(r: Reading, pd: dict[str, Any] | None, nn: dict[str, Any] | None) -> dict[str, Any]:
@@ -676,6 +674,9 @@ def build(opts: Options) -> dict[str, Any]:
 
             numbers["plots"] = draw_all(numbers, agg, runs_root, out)
             files += [pl["png"] for pl in numbers["plots"]] + [pl["svg"] for pl in numbers["plots"]]
+            for f in list((out / "img").glob("*.png")) + list((out / "img").glob("*.svg")):
+                if f"img/{f.name}" not in files:  # a figure of an earlier report that this one no longer has
+                    f.unlink()
         else:
             numbers["plots"] = []
         timings["plots"] = time.perf_counter() - t1

@@ -174,7 +174,7 @@ ACT_PLANTS = (("pend", "pendulum (Sec. 3.5)"), ("flex", "flexible link (Sec. 6.6
 MIN_GAIN = 0.95
 """'NN better' needs mean(NN)/mean(PD) <= MIN_GAIN besides disjoint intervals."""
 
-FACTORS = (0.25, 0.5, 1.0, 2.0, 4.0)
+FACTORS = (0.1, 0.25, 0.5, 1.0, 2.0, 4.0)
 """Gain study: multiples of the text's value on each axis."""
 
 FEASIBLE_SAT = 0.05
@@ -212,8 +212,12 @@ class SweepDef:
     meta: dict[str, object] = field(default_factory=dict, compare=False, hash=False)
 
 
+def _num(x: float) -> float:
+    return float(f"{x:.12g}")  # 10 * 0.1 -> 1.0, not 1.0000000000000002
+
+
 def _vec(v: list[float]) -> str:
-    return "[" + ",".join(repr(float(x)) for x in v) + "]"
+    return "[" + ",".join(repr(_num(x)) for x in v) + "]"
 
 
 def gain_axes(ch: Chapter) -> dict[str, list[tuple[float, str]]]:
@@ -227,7 +231,7 @@ def gain_axes(ch: Chapter) -> dict[str, list[tuple[float, str]]]:
     for f in FACTORS:
         out["Kv"].append((f, _vec([k * f for k in kv])))
         out["lam"].append((f, _vec([lv * f if i in idx else lv for i, lv in enumerate(lam)])))
-        out["S"].append((f, repr(s * f)))
+        out["S"].append((f, repr(_num(s * f))))
     return out
 
 

@@ -25,7 +25,10 @@ def _cell(st: Any) -> str:
     if isinstance(st, dict) and "mean" in st:
         if st.get("n", 1) == 0:
             return "diverged"
-        return f"{fmt(st['mean'])} [{fmt(st['lo'])}, {fmt(st['hi'])}]"
+        text = f"{fmt(st['mean'])} [{fmt(st['lo'])}, {fmt(st['hi'])}]"
+        if st.get("n", 0) < st.get("n_runs", 0):  # diverged or failed seeds are left out of the mean: say so
+            text += f" (over {st['n']} of {st['n_runs']} seeds)"
+        return text
     return str(st)
 
 
