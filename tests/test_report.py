@@ -267,6 +267,48 @@ def test_unchanged_report_is_reused_and_the_floor_plugs_in(rep: dict[str, Any], 
     assert cell(tuned[0]["stats"]["e_rms"]) in _md_line(md2, "| PD (tuned gains) |")
 
 
+def test_adapter_finds_issue15_functions_in_submodules(monkeypatch: pytest.MonkeyPatch, tmp_path: Path) -> None:
+    """issue 15 writes satexp.optimize.floor.floor and satexp.optimize.tune.tune; the adapter finds both, and
+    asks tune() only under `--tune` (it would run a missing study)."""
+    pkg = types.ModuleType("satexp._fake_pkg")
+    pkg.__path__ = []  # type: ignore[attr-defined]
+    sub_t = types.ModuleType("satexp._fake_pkg.tune")
+    sub_f = types.ModuleType("satexp._fake_pkg.floor")
+    calls: list[tuple[str, str]] = []
+
+    class Res:
+        overrides = ["controller.Kv=[12.0]"]
+
+    def tune(experiment: str, cases: list[str], runs_dir: Path, holdout: bool) -> dict[str, Any]:
+        calls.append((experiment, cases[0]))
+        assert holdout is False
+        return {cases[0]: Res()}
+
+    class Sol:
+        e_rms, J, solve_s, iterations, status = 0.02, 1.0, 3.0, 42, "ok"
+
+    class FloorRun:
+        solution = Sol()
+
+    sub_t.tune = tune  # type: ignore[attr-defined]
+    sub_f.floor = lambda experiment, cases, overrides: FloorRun()  # type: ignore[attr-defined]
+    pkg.tune, pkg.floor = sub_t, sub_f  # type: ignore[attr-defined]  # as after `import pkg.tune, pkg.floor`
+    for name, mod in (("satexp._fake_pkg", pkg), ("satexp._fake_pkg.tune", sub_t), ("satexp._fake_pkg.floor", sub_f)):
+        monkeypatch.setitem(sys.modules, name, mod)
+    monkeypatch.setattr(adapter, "MODULE", "satexp._fake_pkg")
+    monkeypatch.setattr(adapter, "RUN_TUNE", False)
+    t = adapter.tuned_sets("pendulum", "pd", tmp_path)
+    assert isinstance(t, adapter.Pending) and "satexp tune pendulum --case pd" in str(t) and not calls
+    monkeypatch.setattr(adapter, "RUN_TUNE", True)
+    assert adapter.tuned_sets("pendulum", "pd", tmp_path) == ["controller.Kv=[12.0]"] and calls == [("pendulum", "pd")]
+    cache: dict[str, Any] = {}
+    assert adapter.floor_metrics("pendulum", "pd", tmp_path, ["t_final=1"], cache)["e_rms"] == 0.02
+    assert adapter.floor_metrics("pendulum", "pd", tmp_path, ["t_final=1"], cache)["iterations"] == 42.0
+    Sol.status = "failed"
+    bad = adapter.floor_metrics("pendulum", "pd", tmp_path, ["t_final=2"], cache)
+    assert isinstance(bad, adapter.Pending) and "IPOPT" in str(bad)
+
+
 def test_python_api_returns_plain_structures(rep: dict[str, Any]) -> None:
     import satexp
 

@@ -802,7 +802,7 @@ def cmd_report(args: argparse.Namespace) -> int:
     parse_seed_range(args.gain_seeds)
     n = report(args.experiments, seeds=args.seeds, out=args.out, runs_dir=args.runs_dir, sets=args.set or [],
                gain_seeds=args.gain_seeds, engine=args.engine, workers=args.workers,
-               gain_study=not args.no_gain_study, progress=not args.no_progress)
+               gain_study=not args.no_gain_study, progress=not args.no_progress, tune=args.tune)
     meta = n["meta"]
     for c in n["claims"]:
         print(f"Sec. {c['claim']:<6} {c['verdict']:<18} {c['title']}")
@@ -831,6 +831,8 @@ def _report_parser(sub: Any, fmt: Any) -> None:
     p.add_argument("--engine", default="c", choices=("c", "python"))
     p.add_argument("--workers", type=int, metavar="N", help="worker processes (default: the cores)")
     p.add_argument("--no-gain-study", action="store_true", help="skip the gain study")
+    p.add_argument("--tune", action="store_true",
+                   help="tuned gains from `satexp tune` (issue 15): resumes finished studies, runs missing ones")
     p.add_argument("--no-progress", action="store_true", help="no progress bar")
     _runs_dir_arg(p)
     p.set_defaults(func=cmd_report)

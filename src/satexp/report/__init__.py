@@ -26,7 +26,7 @@ __all__ = ["report"]
 def report(experiments: Iterable[str] = (), seeds: str | Iterable[int] = "0:50", out: str | Path = "docs/report",
            runs_dir: str | Path | None = None, sets: Iterable[str] = (), gain_seeds: str | Iterable[int] = "0:20",
            engine: str = "c", workers: int | None = None, gain_study: bool = True, plots: bool = True,
-           progress: bool = False) -> dict[str, Any]:
+           progress: bool = False, tune: bool = False) -> dict[str, Any]:
     """Generate the reproduction report (or find it current) and return the numbers behind every table.
 
     Parameters
@@ -48,6 +48,9 @@ def report(experiments: Iterable[str] = (), seeds: str | Iterable[int] = "0:50",
     workers : int, optional
         Processes of the sweeps' pool (default: the cores).
     gain_study, plots, progress : bool
+    tune : bool
+        Ask issue 15's ``tune()`` for the tuned gains of every controller (resumes finished studies; runs
+        the spec's budget for missing ones).
 
     Returns
     -------
@@ -63,6 +66,7 @@ def report(experiments: Iterable[str] = (), seeds: str | Iterable[int] = "0:50",
         A bad experiment, seed range or override (one line).
     """
     from ..runs import parse_seed_range, runs_dir_default
+    from . import adapter
     from .build import Options, build
 
     def seeds_of(s: str | Iterable[int]) -> list[int]:
@@ -71,6 +75,7 @@ def report(experiments: Iterable[str] = (), seeds: str | Iterable[int] = "0:50",
     opts = Options(experiments=list(experiments), seeds=seeds_of(seeds), gain_seeds=seeds_of(gain_seeds),
                    sets=list(sets), out=Path(out), runs_dir=Path(runs_dir) if runs_dir else runs_dir_default(),
                    engine=engine, workers=workers, gain_study=gain_study, plots=plots, progress=progress)
+    adapter.RUN_TUNE = tune
     return build(opts)
 
 

@@ -7,7 +7,9 @@ block.  Until they exist, every column that needs them says :data:`PENDING` -- n
 The adapter looks for the API in :mod:`satexp.optimize` (the package issue 15 adds) and uses only:
 
 * ``tuned_overrides(experiment, case, runs_dir=...) -> list[str] | None``: the ``--set`` lines of the best
-  parameters of a finished study (the form ``satexp run`` accepts back), None when no study exists;
+  parameters of a finished study (the form ``satexp run`` accepts back), None when no study exists; or,
+  where only ``tune(experiment, cases=[case], runs_dir=..., holdout=False)`` exists (its ``TuneResult``
+  carries ``overrides``), that -- asked only with ``satexp report --tune``, since it runs a missing study;
 * ``floor(experiment, cases=[case], overrides=[...])``: a ``FloorRun`` (``solution.e_rms``, the floor's
   RMS position error) or a dict with ``metrics`` holding ``e_rms``;
 * ``noise_overrides(experiment, case) -> list[str] | None``: the ``--set`` lines that put the stated,
@@ -20,6 +22,7 @@ a figure.
 from __future__ import annotations
 
 import importlib
+import types
 from dataclasses import dataclass
 from pathlib import Path
 from typing import Any
@@ -41,16 +44,31 @@ class Pending:
 
 
 def _api(name: str) -> Any:
+    """``MODULE.name`` when it is a function; else the function ``name`` of the submodule ``MODULE.name``
+    (issue 15 writes ``satexp.optimize.floor.floor`` and ``satexp.optimize.tune.tune``)."""
     try:
         mod = importlib.import_module(MODULE)
     except ImportError:
         return None
-    return getattr(mod, name, None)
+    fn = getattr(mod, name, None)
+    if fn is None or isinstance(fn, types.ModuleType):
+        try:
+            sub = importlib.import_module(f"{MODULE}.{name}")
+        except ImportError:
+            return None
+        fn = getattr(sub, name, None)
+    return fn if callable(fn) and not isinstance(fn, types.ModuleType) else None
+
+
+RUN_TUNE = False
+"""``satexp report --tune``: ask issue 15's ``tune()`` for the tuned gains (it resumes a finished study at no
+cost, and runs the spec's budget for one that does not exist yet)."""
 
 
 def available() -> dict[str, bool]:
     """Which of issue 15's functions are importable now (part of the report's cache key)."""
-    return {n: _api(n) is not None for n in ("tuned_overrides", "floor", "noise_overrides")}
+    return {n: _api(n) is not None for n in ("tuned_overrides", "tune", "floor", "noise_overrides")} | \
+        {"run_tune": RUN_TUNE}
 
 
 def tuned_sets(experiment: str, case: str, runs_dir: Path) -> list[str] | Pending:
@@ -63,12 +81,20 @@ def tuned_sets(experiment: str, case: str, runs_dir: Path) -> list[str] | Pendin
         Where the studies live.
     """
     fn = _api("tuned_overrides")
-    if fn is None:
+    tune = _api("tune")
+    if fn is None and tune is None:
         return Pending()
     try:
-        sets = fn(experiment, case, runs_dir=runs_dir)
+        if fn is not None:
+            sets = fn(experiment, case, runs_dir=runs_dir)
+        elif RUN_TUNE:
+            res = tune(experiment, cases=[case], runs_dir=runs_dir, holdout=False)[case]
+            sets = list(getattr(res, "overrides", None) or [])
+        else:
+            return Pending(f"not tuned here (`satexp tune {experiment} --case {case}`, then "
+                           "`satexp report --tune`)")
     except Exception as e:  # an instrument's failure is a pending cell with its reason, never a crash
-        return Pending(f"not measured (tuning: {type(e).__name__}: {e})")
+        return Pending(f"not measured (tuning: {' '.join(str(e).split())})")
     if not sets:
         return Pending(f"not tuned yet (`satexp tune {experiment} --case {case}`)")
     return [str(s) for s in sets]
