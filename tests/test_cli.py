@@ -14,7 +14,8 @@ import satexp
 from satexp import cli
 
 SRC = Path(satexp.__file__).resolve().parents[1]
-COMMANDS = ("list", "run", "runs", "show", "compare", "rerun", "view", "export", "registry", "sweep", "sweep-report")
+COMMANDS = ("list", "run", "runs", "show", "compare", "rerun", "view", "export", "registry", "sweep", "sweep-report",
+            "report")
 SHORT = ["--set", "t_final=0.3"]
 
 
