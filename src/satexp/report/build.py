@@ -30,6 +30,7 @@ import numpy as np
 
 from ..errors import SatexpError
 from . import adapter
+from .fmt import cell, fmt
 from .plan import (ACT_MODELS, ACT_PLANTS, AW_LABELS, AW_SCHEMES, CHAPTERS, FACTORS, FEASIBLE_SAT, VERDICT_RULE,
                    MIN_GAIN, Chapter, Reading, SweepDef, gain_axes, sweeps)
 from .quotes import QUOTES
@@ -40,32 +41,25 @@ INDEX_FILE = "report-index.json"
 FLOOR_CACHE = "report-floor.json"
 
 
-def fmt(v: Any) -> str:
-    """A number as ``satexp show`` and ``satexp sweep-report`` print it (``.4g``; ``-`` for none)."""
-    if v is None or (isinstance(v, float) and math.isnan(v)):
-        return "-"
-    if isinstance(v, float):
-        return f"{v:.4g}"
-    return str(v)
-
-
 # ------------------------------------------------------------------ identity
-_CODE_PARTS = ("core", "engines", "experiments", "runs")
+_CODE_PARTS = ("blocks", "core", "engines", "experiments", "runs")
 
 
 def code_hash() -> str:
-    """sha256 of the code that computes a run: the core, engines, experiments (specs, metrics), runs packages
-    and the compiled C core (``satexp._sx``), with the package version."""
-    import satexp
+    """sha256 of the code that computes a run: the blocks, core, engines, experiments (metrics), runs packages,
+    the shipped specs and the compiled C core (``satexp._sx``), with the package version."""
+    from .._version import __version__
+    from ..experiments import SPECS_DIR
 
-    root = Path(satexp.__file__).resolve().parent
-    h = hashlib.sha256(satexp.__version__.encode())
+    root = Path(__file__).resolve().parents[1]
+    h = hashlib.sha256(__version__.encode())
     files: list[Path] = []
     for part in _CODE_PARTS:
         files += sorted(p for p in (root / part).rglob("*") if p.is_file() and p.suffix in (".py", ".toml"))
+    files += sorted(p for p in Path(SPECS_DIR).glob("*.toml") if p not in files)
     files += sorted(root.glob("_sx*.so")) + sorted(root.glob("_sx*.pyd"))
     for f in files:
-        h.update(str(f.relative_to(root)).encode())
+        h.update((str(f.relative_to(root)) if f.is_relative_to(root) else f"specs/{f.name}").encode())
         h.update(f.read_bytes())
     return h.hexdigest()
 
@@ -329,8 +323,6 @@ def _pending_row(label: str, kind: str, why: str) -> dict[str, Any]:
 
 
 def _cell(st: dict[str, Any] | None) -> str:
-    from .render import _cell as cell
-
     return cell(st)
 
 

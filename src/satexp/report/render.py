@@ -14,22 +14,9 @@ from pathlib import Path
 from typing import Any
 
 from . import adapter
-from .build import fmt
+from .fmt import cell as _cell, fmt
 
 TEMPLATES = Path(__file__).resolve().parent / "templates"
-
-
-def _cell(st: Any) -> str:
-    if not st:
-        return "-"
-    if isinstance(st, dict) and "mean" in st:
-        if st.get("n", 1) == 0:
-            return "diverged"
-        text = f"{fmt(st['mean'])} [{fmt(st['lo'])}, {fmt(st['hi'])}]"
-        if st.get("n", 0) < st.get("n_runs", 0):  # diverged or failed seeds are left out of the mean: say so
-            text += f" (over {st['n']} of {st['n_runs']} seeds)"
-        return text
-    return str(st)
 
 
 def _fmt(v: Any) -> str:
@@ -50,7 +37,7 @@ def _env() -> Any:
 
 def markdown_text(numbers: dict[str, Any], html: bool = False) -> str:
     """The report as Markdown (``html``: the variant the HTML page is made from, without SVG links)."""
-    import satexp
+    from .._version import __version__
 
     meta = numbers["meta"]
     args = []
@@ -60,7 +47,7 @@ def markdown_text(numbers: dict[str, Any], html: bool = False) -> str:
     return str(_env().get_template("report.md.j2").render(
         meta=meta, claims=numbers["claims"], actuators=numbers.get("actuators"),
         gain_study=numbers["gain_study"], plots=numbers.get("plots", []), rule=numbers["rule"],
-        pending=adapter.PENDING, version=satexp.__version__, command=cmd, html=html))
+        pending=adapter.PENDING, version=__version__, command=cmd, html=html))
 
 
 def _write(path: Path, text: str) -> None:
