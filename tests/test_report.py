@@ -309,9 +309,10 @@ def test_adapter_finds_issue15_functions_in_submodules(monkeypatch: pytest.Monke
     assert isinstance(bad, adapter.Pending) and "IPOPT" in str(bad)
 
 
-def test_python_api_returns_plain_structures(rep: dict[str, Any]) -> None:
+def test_python_api_returns_plain_structures(rep: dict[str, Any], monkeypatch: pytest.MonkeyPatch) -> None:
     import satexp
 
+    monkeypatch.setattr(adapter, "MODULE", "satexp._no_issue15_here")  # as the fixture made it: the same key
     n = satexp.report(seeds="0:3", gain_seeds="0:2", sets=["t_final=1"], out=rep["out"], runs_dir=rep["runs"])
     assert n["meta"]["reused"] is True
     assert isinstance(n["claims"], list) and isinstance(n["claims"][0]["rows"][0]["stats"]["e_rms"]["mean"], float)
