@@ -73,14 +73,22 @@ typedef struct sxf_state { /* an FMU state of one instance */
 
 static void sxf_log(const sxf_inst *f, fmi2Status st, const char *cat, const char *fmt, ...)
 {
-    char buf[1024];
+    char buf[1024], esc[2048];
+    size_t i, j = 0;
     va_list ap;
     if (!f || !f->cb.logger) return;
     if (st == fmi2OK && !f->logging) return;
     va_start(ap, fmt);
     vsnprintf(buf, sizeof buf, fmt, ap);
     va_end(ap);
-    f->cb.logger(f->cb.componentEnvironment, f->name, st, cat, "%s", buf);
+    /* the message is a format string to the importer: '%' doubled, no arguments,
+     * so an importer that prints it as it is shows the same text */
+    for (i = 0; buf[i] && j + 2 < sizeof esc; i++) {
+        if (buf[i] == '%') esc[j++] = '%';
+        esc[j++] = buf[i];
+    }
+    esc[j] = '\0';
+    f->cb.logger(f->cb.componentEnvironment, f->name, st, cat, esc);
 }
 
 #define SXF_ERR(f, ...) (sxf_log((f), fmi2Error, "logStatusError", __VA_ARGS__), fmi2Error)
