@@ -14,7 +14,7 @@ SRC = $(wildcard csrc/sx_*.c)
 OBJ = $(patsubst csrc/%.c,build/%.o,$(SRC))
 LIB = build/libsatexp.a
 
-.PHONY: all lib binding install test sanitize valgrind check-tree clean bench
+.PHONY: all lib binding install test sanitize valgrind check-tree clean bench realtime
 
 all: install
 
@@ -30,6 +30,14 @@ $(LIB): $(OBJ)
 build/sx_driver: csrc/tests/sx_driver.c $(LIB)
 	$(CC) $(CSTD) $(CFLAGS) $(FPFLAGS) -Icsrc $< $(LIB) -lm -o $@
 
+# The real-time loop of examples/realtime/ (docs/realtime.md): the core and
+# sx_rt.c under the same -Werror set; `satexp rt` builds the same on the spot.
+realtime: build/sx_rt
+
+build/sx_rt: examples/realtime/sx_rt.c $(LIB)
+	$(CC) $(CSTD) $(CFLAGS) $(FPFLAGS) -Icsrc $< $(LIB) -lm -o $@
+	@echo "built $@ -- a case file: satexp rt pendulum --case nn --write-case build/case.bin; then: $@ build/case.bin --seconds 10"
+
 # The binding compiles csrc/sx_*.c straight into satexp._sx (as `pip install .`
 # does through setup.py's cffi_modules); it depends on $(LIB) only so that the
 # core is first compiled on its own with the full -Werror set.
@@ -43,7 +51,7 @@ install: binding
 	@command -v pyenv >/dev/null 2>&1 && pyenv rehash || true
 
 test: install
-	@$(PYTHON) -c "import pytest, xdist, scipy, control, pyarrow, dask, distributed, hypothesis" 2>/dev/null || $(PYTHON) -m pip install -q --root-user-action=ignore --disable-pip-version-check "pytest>=8" "pytest-xdist>=3" "scipy>=1.11" "control>=0.10" "pyarrow>=14" "dask>=2024.1" "distributed>=2024.1" "hypothesis>=6"
+	@$(PYTHON) -c "import pytest, xdist, scipy, control, pyarrow, dask, distributed, hypothesis, fmpy" 2>/dev/null || $(PYTHON) -m pip install -q --root-user-action=ignore --disable-pip-version-check "pytest>=8" "pytest-xdist>=3" "scipy>=1.11" "control>=0.10" "pyarrow>=14" "dask>=2024.1" "distributed>=2024.1" "hypothesis>=6" "fmpy>=0.3.20"
 	$(PYTHON) -m pytest -q -n 2
 
 bench: lib

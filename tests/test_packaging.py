@@ -87,3 +87,12 @@ def test_wheel_installs_and_runs_outside_the_checkout(tmp_path):
     assert "e1_rms" in r.stdout
     run_dirs = list((elsewhere / "runs").iterdir())
     assert any((d / "signals.npz").is_file() for d in run_dirs), run_dirs
+    # the FMU and the real-time loop build from the wheel's copy of the C sources (satexp/_csrc)
+    assert "satexp/_csrc/satexp.h" in names and "satexp/_csrc/realtime/sx_rt.c" in names, names
+    assert "satexp/fmu/sx_fmi2.c" in names and "satexp/fmu/sx_fmu_model.h" in names, names
+    r = _run([str(exe), "fmu", "pendulum", "--case", "nn", "-o", "p.fmu"], cwd=elsewhere, env=env)
+    r = _run([str(py), "-c", "from fmpy.validation import validate_fmu; import fmpy; "
+                             "assert validate_fmu('p.fmu') == []; "
+                             "r = fmpy.simulate_fmu('p.fmu', output_interval=0.001, stop_time=1.0, output=['tau']); "
+                             "print(len(r))"], cwd=elsewhere, env=env)
+    assert r.stdout.split() == ["1001"], r.stdout

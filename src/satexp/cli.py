@@ -818,6 +818,91 @@ def cmd_claims(args: argparse.Namespace) -> int:
     return EXIT_OK
 
 
+# ---------------------------------------------------------------- Ch. 5 today: FMU and real-time loop
+def cmd_fmu(args: argparse.Namespace) -> int:
+    """``satexp fmu pendulum --case nn``: an FMI 2.0 co-simulation FMU of one case, compiled now."""
+    from .fmu import build_fmu
+    from .runs import parse_seed
+
+    seed = parse_seed(args.seed) if args.seed is not None else None
+    out = build_fmu(args.experiment, args.case, part=args.part, out=args.output, seed=seed, sets=args.set)
+    print(f"{out}: FMI 2.0 co-simulation FMU of {args.experiment}/{args.case} ({args.part}); "
+          f"try: python -m fmpy simulate {out}")
+    return EXIT_OK
+
+
+def cmd_rt(args: argparse.Namespace) -> int:
+    """``satexp rt pendulum --case nn --seconds 10``: the case in the 1 kHz loop, timed, recorded to Rerun."""
+    from . import realtime
+    from .runs import parse_seed
+
+    seed = parse_seed(args.seed) if args.seed is not None else None
+    if args.write_case:
+        from .fmu import case_inputs
+
+        path = realtime.write_case(case_inputs(args.experiment, args.case, seed, args.set),
+                                   Path(args.write_case), args.seconds)
+        print(f"{path}: case file for sx_rt (make realtime): build/sx_rt {path} --seconds {args.seconds:g}")
+        return EXIT_OK
+    stem = f"rt_{args.experiment}_{args.case}"
+    jp = Path(args.json or f"{stem}.json")
+    figures, raw, text = realtime.run_rt(args.experiment, args.case, seconds=args.seconds, period_us=args.period_us,
+                                         seed=seed, sets=args.set, json_path=jp, fifo=args.fifo,
+                                         exe=Path(args.exe) if args.exe else None)
+    print(text.rstrip())
+    print(f"  1-min load average before the run: {figures['load_avg_1m_before']:.2f} on {figures['cpus']} CPUs")
+    print(f"figures: {jp}")
+    if not args.no_record:
+        rrd = realtime.record_rt(Path(args.rrd or f"{stem}.rrd"), figures, raw)
+        print(f"recording: {rrd}  (satexp view does runs; open this one with: rerun {rrd})")
+    return EXIT_OK if figures["status"] == "ok" else EXIT_FAILED
+
+
+def _add_chapter5_parsers(sub: Any, fmt: Any) -> None:
+    """The ``fmu`` and ``rt`` sub-commands."""
+    p = sub.add_parser("fmu", help="build an FMI 2.0 co-simulation FMU of one case (compiled now)", formatter_class=fmt,
+                       description="Build an FMI 2.0 co-simulation FMU from the C core: closed-loop (plant + "
+                                   "controller + actuator, reference inside, every signal an output) or controller "
+                                   "(inputs: measured plant state and reference row; outputs u, NN output, tau). "
+                                   "The first layer is drawn from the seed now and fixed in the FMU. docs/fmu.md.",
+                       epilog="examples:\n"
+                              "  satexp fmu pendulum --case nn                  # pendulum_nn_closed-loop.fmu\n"
+                              "  satexp fmu twolink --case nn --part controller -o ctrl.fmu\n"
+                              "  python -m fmpy simulate pendulum_nn_closed-loop.fmu --show-plot\n\n"
+                              "needs a C compiler (cc, or $CC) and FMPy (its FMI headers).")
+    p.add_argument("experiment", help="experiment name (see `satexp list`)")
+    p.add_argument("--case", required=True, metavar="C", help="the case to wrap")
+    p.add_argument("--part", default="closed-loop", choices=("closed-loop", "controller"),
+                   help="closed-loop (default) or controller")
+    p.add_argument("-o", "--output", metavar="FILE.fmu", help="output file (default <experiment>_<case>_<part>.fmu)")
+    p.add_argument("--seed", metavar="N", help="seed of the first-layer draw (default: the spec's; 'appendix')")
+    p.add_argument("--set", action="append", metavar="KEY=VALUE", help="override a parameter, as for `satexp run`")
+    p.set_defaults(func=cmd_fmu)
+
+    p = sub.add_parser("rt", help="run one case in the 1 kHz real-time loop and time it", formatter_class=fmt,
+                       description="Compile examples/realtime/sx_rt.c with the C core, run the case's loop at a "
+                                   "fixed period with clock_nanosleep(TIMER_ABSTIME), and report p50/p99/p99.9/max "
+                                   "step time, worst wake-up lateness and deadline misses (printed, JSON, and a "
+                                   "Rerun recording with the histogram). docs/realtime.md.",
+                       epilog="examples:\n"
+                              "  satexp rt pendulum --case nn --seconds 10\n"
+                              "  satexp rt flexible_sine --case nn --seconds 10 --json fl.json --rrd fl.rrd\n"
+                              "  satexp rt pendulum --case nn --write-case case.bin && build/sx_rt case.bin")
+    p.add_argument("experiment", help="experiment name (see `satexp list`)")
+    p.add_argument("--case", required=True, metavar="C", help="the case to run")
+    p.add_argument("--seconds", type=float, default=10.0, help="duration of the loop (default 10)")
+    p.add_argument("--period-us", type=int, default=1000, help="period in microseconds (default 1000: 1 kHz)")
+    p.add_argument("--json", metavar="FILE", help="figures as JSON (default rt_<experiment>_<case>.json)")
+    p.add_argument("--rrd", metavar="FILE", help="recording (default rt_<experiment>_<case>.rrd)")
+    p.add_argument("--no-record", action="store_true", help="do not write the recording")
+    p.add_argument("--fifo", action="store_true", help="ask for SCHED_FIFO (needs the privilege)")
+    p.add_argument("--exe", metavar="PATH", help="a prebuilt sx_rt (make realtime: build/sx_rt)")
+    p.add_argument("--write-case", metavar="FILE", help="only write the case file for sx_rt, then exit")
+    p.add_argument("--seed", metavar="N", help="seed of the first-layer draw (default: the spec's)")
+    p.add_argument("--set", action="append", metavar="KEY=VALUE", help="override a parameter, as for `satexp run`")
+    p.set_defaults(func=cmd_rt)
+
+
 def build_parser() -> argparse.ArgumentParser:
     """The argparse parser of ``satexp`` (one sub-parser per command, each with an example)."""
     fmt = argparse.RawDescriptionHelpFormatter
@@ -991,6 +1076,7 @@ def build_parser() -> argparse.ArgumentParser:
     p.add_argument("--csv", metavar="FILE", help="CSV path (default RUNS_DIR/<sweep-id>/report.csv)")
     _runs_dir_arg(p)
     p.set_defaults(func=cmd_sweep_report)
+    _add_chapter5_parsers(sub, fmt)
     return top
 
 
