@@ -169,7 +169,8 @@ def _slave_with_log(f: str):
 
 @pytest.mark.parametrize("name,value,expect", [
     ("nn.S", -1.0, "parameter nn.S = -1 refused: it must be >= 0"),
-    ("actuator.tau_min", 10.0, "refused: actuator.tau_min"),
+    ("actuator.tau_min", 10.0, "refused by the core (sx_params_check: a parameter is out of its domain, "
+                                 "sx_status 2): actuator.tau_min = 10"),
     ("controller.Kv[1]", float("nan"), "parameter controller.Kv[1] = nan refused: it must be finite"),
 ])
 def test_bad_parameter_is_refused_at_exit_initialization_with_a_logged_message(fmus, name, value, expect, capfd):

@@ -140,10 +140,11 @@ static fmi2Status sxf_check_params(sxf_inst *f, const char *fn)
         x = *m->param(&f->c.p, v->index);
         if (x == *m->param(&one, v->index)) continue;
         *m->param(&one, v->index) = x;
-        if (sx_params_check(&one) != SX_OK && used + strlen(v->name) + 3 < sizeof names)
-            used += (size_t)snprintf(names + used, sizeof names - used, "%s%s", used ? ", " : "", v->name);
+        if (sx_params_check(&one) != SX_OK && used + strlen(v->name) + 32 < sizeof names)
+            used += (size_t)snprintf(names + used, sizeof names - used, "%s%s = %.17g", used ? ", " : "", v->name, x);
     }
-    return SXF_ERR(f, "%s: parameters refused by sx_params_check: %s (sx_status %d): %s", fn, sx_strerror(st), st,
+    return SXF_ERR(f, "%s: parameter%s refused by the core (sx_params_check: %s, sx_status %d): %s", fn,
+                   used && strchr(names, ',') ? "s" : "", sx_strerror(st), st,
                    used ? names : "the combination of the values set");
 }
 
