@@ -412,7 +412,7 @@ def build_blueprint(
     figures : sequence of Figure
         The experiment's figures; one view each.
     active_tab : int
-        Tab shown first (0: the figures; 1 + i: the signals of case i).
+        Tab shown first (0: the loop diagrams; 1: the figures; 2 + i: the signals of case i).
 
     Returns
     -------
@@ -433,7 +433,9 @@ def build_blueprint(
         )
     else:
         main = rrb.Horizontal(summary, name=f"{experiment}: summary")
-    tabs: list[rrb.Container | rrb.View] = [main]
+    from .graph import diagrams_tab  # the loop diagrams (Figs. 3.1, 4.1, 6.2), first
+
+    tabs: list[rrb.Container | rrb.View] = [diagrams_tab(order), main]
     for ci, (case, layout) in enumerate(cases.items()):
         views: list[rrb.View] = [case_view(case)]
         for block in layout.nn_blocks:

@@ -55,6 +55,7 @@ from ..core.result import SimResult
 from ..core.signals import SignalInfo, catalogue
 from ..experiments.figures import Figure
 from . import blueprint as bp
+from .graph import send_graph
 
 APPLICATION_ID = "satexp"
 
@@ -371,6 +372,7 @@ class RunRecorder:
         self._layouts[case] = _layout(case, p, infos)
         _send_case(self._rec, case, infos, res, len(self.cases) - 1)
         _send_limits(self._rec, case, self._layouts[case].limits, time_ns(res.t))
+        send_graph(self._rec, case, p)  # the loop diagram of the case's blocks (recording/graph.py)
 
     def finish(self, properties: Mapping[str, Any], summary_md: str) -> None:
         """Properties, summary panel and blueprint; flush, close, rename into place.
@@ -558,6 +560,7 @@ def record_comparison(
         for i, (lab, case, p, res, infos) in enumerate(checked):
             key = f"{lab}/{case}"
             _send_case(rec, key, infos, res, i)
+            send_graph(rec, key, p)
             _send_limits(rec, key, layouts[key].limits, time_ns(res.t))
         rec.send_recording_name(f"{experiment} · {' vs '.join(labels)}")
         _send_group(rec, "satexp", {"experiment": experiment, "comparison": ",".join(labels),

@@ -1,0 +1,202 @@
+"""The loop diagram of a case (Figs. 3.1, 4.1, 6.2; the block models of Ch. 5) as a Rerun graph.
+
+Built from the case's blocks -- the tracking law, the actuator kind, the NN
+on or off, the fast loop and its estimator where the plant has a fast
+subsystem -- never drawn by hand per experiment.  Each block is a node named
+as in the text (reference command, PD / tracking law, NN compensator,
+actuator (1.1), plant, fast loop, estimator); each signal between two blocks
+is a small node on the edge, labelled with the entity path it is recorded at
+(``/<case>/<block>/<entity>``, :func:`satexp.recording.blueprint.signal_path`),
+because ``rr.GraphEdges`` carries no labels.
+
+The nodes have fixed positions (a left-to-right loop, feedback above, the
+NN below, the fast loop underneath); the blueprint's GraphView turns the
+force layout off so they stay where they are put.
+"""
+
+from __future__ import annotations
+
+from dataclasses import dataclass, field
+
+import rerun as rr
+import rerun.blueprint as rrb
+
+from ..core.params import Params
+from ..core.signals import SignalInfo, catalogue
+from . import blueprint as bp
+
+GRAPH_ROOT = "/diagram"
+"""Entity root of the loop diagrams: ``/diagram/<case>`` (nodes and edges)."""
+
+BLOCK_COLOR = {
+    "reference": (120, 120, 120), "law": (31, 119, 180), "sum": (90, 90, 90), "nn": (214, 39, 40),
+    "actuator": (255, 127, 14), "plant": (44, 160, 44), "fast": (148, 103, 189), "estimator": (23, 190, 207),
+    "fast_nn": (231, 41, 138),
+}
+SIGNAL_COLOR = (200, 200, 200)
+BLOCK_RADIUS, SIGNAL_RADIUS = 14.0, 4.0
+
+# equation numbers of the NN compensator and its tuning law, by chapter (plant)
+_NN_EQ = {"pendulum": ("(3.11)", "(3.18)"), "twolink": ("(4.10)", "(4.15)"),
+          "flexible": ("(6.19)", "(6.23)"), "flexible_arm": ("(6.19)", "(6.23)")}
+_PLANT = {"pendulum": "plant: generalized pendulum (3.30)",
+          "twolink": "plant: two-link arm (4.1), disturbance (4.27)",
+          "flexible": "plant: flexible link, slow (6.6) + fast (6.7)",
+          "flexible_arm": "plant: flexible link, coupled arm (6.45)"}
+_ACT = {"saturation": "saturation", "deadzone": "dead zone (Sec. 3.4)", "backlash": "backlash (Sec. 3.4)",
+        "rate_limit": "rate limit (Sec. 1.1)", "lock_in_place": "lock-in-place (Sec. 7.2)"}
+
+
+@dataclass
+class LoopGraph:
+    """Nodes and edges of one case's diagram.
+
+    Attributes
+    ----------
+    case : str
+    ids, labels : list of str
+        Node ids (``block:<name>`` or ``signal:<name>:<from>-<to>``) and their labels.
+    positions : list of (float, float)
+    colors : list of (int, int, int)
+    radii : list of float
+    edges : list of (str, str)
+        Directed: block -> signal node -> block.
+    blocks : list of str
+        The block names present (reference, law, sum, nn, actuator, plant, fast, estimator, fast_nn).
+    signals : dict of str to str
+        Signal node id -> the entity path it is labelled with.
+    """
+
+    case: str
+    ids: list[str] = field(default_factory=list)
+    labels: list[str] = field(default_factory=list)
+    positions: list[tuple[float, float]] = field(default_factory=list)
+    colors: list[tuple[int, int, int]] = field(default_factory=list)
+    radii: list[float] = field(default_factory=list)
+    edges: list[tuple[str, str]] = field(default_factory=list)
+    blocks: list[str] = field(default_factory=list)
+    signals: dict[str, str] = field(default_factory=dict)
+
+    def _node(self, nid: str, label: str, pos: tuple[float, float], color: tuple[int, int, int],
+              radius: float) -> None:
+        self.ids.append(nid)
+        self.labels.append(label)
+        self.positions.append(pos)
+        self.colors.append(color)
+        self.radii.append(radius)
+
+    def block(self, name: str, label: str, pos: tuple[float, float]) -> None:
+        """Add a block node."""
+        self.blocks.append(name)
+        self._node(f"block:{name}", label, pos, BLOCK_COLOR[name], BLOCK_RADIUS)
+
+    def wire(self, src: str, dst: str, info: SignalInfo, offset: tuple[float, float] = (0.0, 0.0)) -> None:
+        """A signal from block ``src`` to block ``dst``: a labelled node half-way (plus ``offset``)."""
+        a = self.positions[self.ids.index(f"block:{src}")]
+        b = self.positions[self.ids.index(f"block:{dst}")]
+        pos = ((a[0] + b[0]) / 2 + offset[0], (a[1] + b[1]) / 2 + offset[1])
+        nid = f"signal:{info.name}:{src}-{dst}"
+        path = bp.signal_path(self.case, info)
+        self._node(nid, f"{info.name}  {path}", pos, SIGNAL_COLOR, SIGNAL_RADIUS)
+        self.signals[nid] = path
+        self.edges += [(f"block:{src}", nid), (nid, f"block:{dst}")]
+
+
+def _law_label(p: Params) -> str:
+    c = p.controller
+    if c.open_loop:
+        return "open loop: u = inverse dynamics along x_d"
+    if c.law == "brunovsky":
+        return "PD tracking law (3.9), r = K^T e (3.4)"
+    if c.law == "lagrange":
+        return "tracking law (4.7), r = e' + Lambda e (4.3)" if p.plant == "twolink" else \
+            "tracking law (6.16), r = e' + Lambda e (6.13)"
+    return f"PID law, anti-windup: {c.antiwindup} (Sec. 1.2)"
+
+
+def loop_graph(case: str, p: Params) -> LoopGraph:
+    """The diagram of one case, from its blocks.
+
+    Parameters
+    ----------
+    case : str
+    p : Params
+        The resolved parameters of the case.
+
+    Returns
+    -------
+    LoopGraph
+    """
+    sig = {s.name: s for s in catalogue(p)}
+    g = LoopGraph(case)
+    nn_eq, tune_eq = _NN_EQ.get(p.plant, ("", ""))
+    a = p.actuator
+    g.block("reference", f"reference command x_d: {p.reference.kind} (3.2)", (0.0, 0.0))
+    g.block("law", _law_label(p), (260.0, 0.0))
+    if p.nn.on:
+        g.block("sum", "u = w - NN " + nn_eq, (520.0, 0.0))
+        g.block("nn", f"NN compensator {nn_eq}, L = {p.nn.n_hidden}, tuned by {tune_eq}", (390.0, 170.0))
+    g.block("actuator", f"actuator (1.1): {_ACT.get(a.kind, a.kind)}, [{a.tau_min:g}, {a.tau_max:g}]",
+            (700.0, 0.0))
+    g.block("plant", _PLANT.get(p.plant, f"plant: {p.plant}"), (900.0, 0.0))
+    g.wire("reference", "law", sig["xd"])
+    g.wire("plant", "law", sig["x"], offset=(0.0, -190.0))
+    if p.nn.on:
+        g.wire("law", "sum", sig["w"])
+        g.wire("law", "nn", sig["e"], offset=(-45.0, 0.0))
+        g.wire("law", "nn", sig["r"], offset=(25.0, 25.0))
+        g.wire("nn", "sum", sig["nn_out"])
+        g.wire("sum", "actuator", sig["u"])
+    else:
+        g.wire("law", "actuator", sig["u"])
+    g.wire("actuator", "plant", sig["tau"])
+    if p.nfast:
+        f = p.fast
+        est = "estimator zeta_hat (6.31)-(6.32)" if f.estimator == "stable" else "estimator zeta_hat (Appendix A)"
+        g.block("fast", "fast loop (6.30): u_F = -K_F zeta - NN_F - v_F" + ("" if f.on else " (off: u_F = 0)"),
+                (900.0, 330.0))
+        g.block("estimator", est, (620.0, 330.0))
+        g.wire("plant", "fast", sig["zeta"], offset=(40.0, 0.0))
+        g.wire("estimator", "fast", sig["zeta_hat"], offset=(0.0, -25.0))
+        g.wire("fast", "estimator", sig["u_F"], offset=(0.0, 25.0))
+        g.wire("fast", "actuator", sig["u_F"], offset=(-30.0, 20.0))
+        g.wire("actuator", "plant", sig["tau_F"], offset=(0.0, 60.0))
+        if p.nnf.on:
+            g.block("fast_nn", f"NN_F (6.30), L = {p.nnf.n_hidden}, tuned by (6.35)", (760.0, 480.0))
+            g.wire("estimator", "fast_nn", sig["zeta_tilde"])
+            g.wire("fast_nn", "fast", sig["nnf_out"])
+    return g
+
+
+def graph_path(case: str) -> str:
+    """Entity path of a case's diagram: ``/diagram/<case>``."""
+    return f"{GRAPH_ROOT}/{case}"
+
+
+def send_graph(rec: rr.RecordingStream, case: str, p: Params) -> LoopGraph:
+    """Log the diagram of one case (static ``GraphNodes`` + ``GraphEdges`` at :func:`graph_path`)."""
+    g = loop_graph(case, p)
+    path = graph_path(case)
+    rec.log(path, rr.GraphNodes(g.ids, labels=g.labels, positions=g.positions, colors=g.colors, radii=g.radii,
+                                show_labels=True), static=True)
+    rec.log(path, rr.GraphEdges(g.edges, graph_type="directed"), static=True)
+    return g
+
+
+def graph_view(case: str) -> rrb.GraphView:
+    """A GraphView of one case's diagram, the force layout off (the positions are the layout)."""
+    import rerun.blueprint.archetypes as bpa
+
+    return rrb.GraphView(
+        origin=graph_path(case), name=f"Loop: {case}",
+        force_link=bpa.ForceLink(enabled=False), force_many_body=bpa.ForceManyBody(enabled=False),
+        force_position=bpa.ForcePosition(enabled=False), force_collision_radius=bpa.ForceCollisionRadius(enabled=False),
+        force_center=bpa.ForceCenter(enabled=False),
+    )
+
+
+def diagrams_tab(cases: list[str]) -> rrb.Container:
+    """The tab of every case's loop diagram (a grid), first in the blueprint."""
+    views = [graph_view(c) for c in cases]
+    cols = 1 if len(views) == 1 else 2 if len(views) <= 4 else 3
+    return rrb.Grid(*views, grid_columns=cols, name="Loop diagrams")
