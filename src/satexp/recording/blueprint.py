@@ -435,7 +435,7 @@ def build_blueprint(
         main = rrb.Horizontal(summary, name=f"{experiment}: summary")
     from .graph import diagrams_tab  # the loop diagrams (Figs. 3.1, 4.1, 6.2), first
 
-    tabs: list[rrb.Container | rrb.View] = [diagrams_tab(order), main]
+    tabs: list[rrb.Container | rrb.View] = [diagrams_tab(cases), main]
     for ci, (case, layout) in enumerate(cases.items()):
         views: list[rrb.View] = [case_view(case)]
         for block in layout.nn_blocks:

@@ -16,6 +16,7 @@ force layout off so they stay where they are put.
 
 from __future__ import annotations
 
+from collections.abc import Mapping
 from dataclasses import dataclass, field
 
 import rerun as rr
@@ -33,16 +34,16 @@ BLOCK_COLOR = {
     "actuator": (255, 127, 14), "plant": (44, 160, 44), "fast": (148, 103, 189), "estimator": (23, 190, 207),
     "fast_nn": (231, 41, 138),
 }
-SIGNAL_COLOR = (200, 200, 200)
+SIGNAL_COLOR = (60, 60, 60)
 BLOCK_RADIUS, SIGNAL_RADIUS = 14.0, 4.0
 
 # equation numbers of the NN compensator and its tuning law, by chapter (plant)
 _NN_EQ = {"pendulum": ("(3.11)", "(3.18)"), "twolink": ("(4.10)", "(4.15)"),
           "flexible": ("(6.19)", "(6.23)"), "flexible_arm": ("(6.19)", "(6.23)")}
-_PLANT = {"pendulum": "plant: generalized pendulum (3.30)",
-          "twolink": "plant: two-link arm (4.1), disturbance (4.27)",
-          "flexible": "plant: flexible link, slow (6.6) + fast (6.7)",
-          "flexible_arm": "plant: flexible link, coupled arm (6.45)"}
+_PLANT = {"pendulum": "plant\ngeneralized pendulum (3.30)",
+          "twolink": "plant\ntwo-link arm (4.1), disturbance (4.27)",
+          "flexible": "plant: flexible link\nslow (6.6) + fast (6.7)",
+          "flexible_arm": "plant: flexible link\ncoupled arm (6.45)"}
 _ACT = {"saturation": "saturation", "deadzone": "dead zone (Sec. 3.4)", "backlash": "backlash (Sec. 3.4)",
         "rate_limit": "rate limit (Sec. 1.1)", "lock_in_place": "lock-in-place (Sec. 7.2)"}
 
@@ -97,21 +98,25 @@ class LoopGraph:
         pos = ((a[0] + b[0]) / 2 + offset[0], (a[1] + b[1]) / 2 + offset[1])
         nid = f"signal:{info.name}:{src}-{dst}"
         path = bp.signal_path(self.case, info)
-        self._node(nid, f"{info.name}  {path}", pos, SIGNAL_COLOR, SIGNAL_RADIUS)
+        self._node(nid, f"{info.name}\n{path}", pos, SIGNAL_COLOR, SIGNAL_RADIUS)
         self.signals[nid] = path
         self.edges += [(f"block:{src}", nid), (nid, f"block:{dst}")]
 
 
+_LAW_EQ = {"pendulum": ("(3.9)", "(3.4)"), "twolink": ("(4.7)", "(4.3)"),
+           "flexible": ("(6.16)", "(6.13)"), "flexible_arm": ("(6.16)", "(6.13)")}
+
+
 def _law_label(p: Params) -> str:
     c = p.controller
+    w_eq, r_eq = _LAW_EQ.get(p.plant, ("", ""))
     if c.open_loop:
-        return "open loop: u = inverse dynamics along x_d"
+        return "open loop\nu = inverse dynamics along x_d"
     if c.law == "brunovsky":
-        return "PD tracking law (3.9), r = K^T e (3.4)"
+        return f"PD tracking law {w_eq}\nr = K^T e {r_eq}"
     if c.law == "lagrange":
-        return "tracking law (4.7), r = e' + Lambda e (4.3)" if p.plant == "twolink" else \
-            "tracking law (6.16), r = e' + Lambda e (6.13)"
-    return f"PID law, anti-windup: {c.antiwindup} (Sec. 1.2)"
+        return f"tracking law {w_eq}\nr = e' + Lambda e {r_eq}"
+    return f"PID law (Sec. 1.2)\nanti-windup: {c.antiwindup}"
 
 
 def loop_graph(case: str, p: Params) -> LoopGraph:
@@ -131,40 +136,41 @@ def loop_graph(case: str, p: Params) -> LoopGraph:
     g = LoopGraph(case)
     nn_eq, tune_eq = _NN_EQ.get(p.plant, ("", ""))
     a = p.actuator
-    g.block("reference", f"reference command x_d: {p.reference.kind} (3.2)", (0.0, 0.0))
-    g.block("law", _law_label(p), (260.0, 0.0))
+    X = 430.0  # spacing of the main chain
+    g.block("reference", f"reference command\nx_d: {p.reference.kind} (3.2)", (0.0, 0.0))
+    g.block("law", _law_label(p), (X, 0.0))
     if p.nn.on:
-        g.block("sum", "u = w - NN " + nn_eq, (520.0, 0.0))
-        g.block("nn", f"NN compensator {nn_eq}, L = {p.nn.n_hidden}, tuned by {tune_eq}", (390.0, 170.0))
-    g.block("actuator", f"actuator (1.1): {_ACT.get(a.kind, a.kind)}, [{a.tau_min:g}, {a.tau_max:g}]",
-            (700.0, 0.0))
-    g.block("plant", _PLANT.get(p.plant, f"plant: {p.plant}"), (900.0, 0.0))
-    g.wire("reference", "law", sig["xd"])
-    g.wire("plant", "law", sig["x"], offset=(0.0, -190.0))
+        g.block("sum", "sum\nu = w - NN " + nn_eq, (2 * X, 0.0))
+        g.block("nn", f"NN compensator {nn_eq}\nL = {p.nn.n_hidden}, tuned by {tune_eq}", (1.5 * X, 240.0))
+    g.block("actuator", f"actuator (1.1)\n{_ACT.get(a.kind, a.kind)} [{a.tau_min:g}, {a.tau_max:g}]",
+            (3 * X, 0.0))
+    g.block("plant", _PLANT.get(p.plant, f"plant\n{p.plant}"), (4 * X, 0.0))
+    g.wire("reference", "law", sig["xd"], offset=(0.0, -60.0))
+    g.wire("plant", "law", sig["x"], offset=(0.0, -200.0))
     if p.nn.on:
-        g.wire("law", "sum", sig["w"])
-        g.wire("law", "nn", sig["e"], offset=(-45.0, 0.0))
-        g.wire("law", "nn", sig["r"], offset=(25.0, 25.0))
-        g.wire("nn", "sum", sig["nn_out"])
-        g.wire("sum", "actuator", sig["u"])
+        g.wire("law", "sum", sig["w"], offset=(0.0, -60.0))
+        g.wire("law", "nn", sig["e"], offset=(-110.0, 0.0))
+        g.wire("law", "nn", sig["r"], offset=(60.0, 30.0))
+        g.wire("nn", "sum", sig["nn_out"], offset=(60.0, 0.0))
+        g.wire("sum", "actuator", sig["u"], offset=(0.0, -60.0))
     else:
-        g.wire("law", "actuator", sig["u"])
-    g.wire("actuator", "plant", sig["tau"])
+        g.wire("law", "actuator", sig["u"], offset=(0.0, -60.0))
+    g.wire("actuator", "plant", sig["tau"], offset=(0.0, -60.0))
     if p.nfast:
         f = p.fast
-        est = "estimator zeta_hat (6.31)-(6.32)" if f.estimator == "stable" else "estimator zeta_hat (Appendix A)"
-        g.block("fast", "fast loop (6.30): u_F = -K_F zeta - NN_F - v_F" + ("" if f.on else " (off: u_F = 0)"),
-                (900.0, 330.0))
-        g.block("estimator", est, (620.0, 330.0))
-        g.wire("plant", "fast", sig["zeta"], offset=(40.0, 0.0))
-        g.wire("estimator", "fast", sig["zeta_hat"], offset=(0.0, -25.0))
-        g.wire("fast", "estimator", sig["u_F"], offset=(0.0, 25.0))
-        g.wire("fast", "actuator", sig["u_F"], offset=(-30.0, 20.0))
-        g.wire("actuator", "plant", sig["tau_F"], offset=(0.0, 60.0))
+        est = "estimator zeta_hat\n" + ("(6.31)-(6.32)" if f.estimator == "stable" else "(Appendix A)")
+        g.block("fast", "fast loop (6.30)\nu_F = -K_F zeta - NN_F - v_F" + ("" if f.on else "\n(off: u_F = 0)"),
+                (4 * X, 480.0))
+        g.block("estimator", est, (2.6 * X, 480.0))
+        g.wire("plant", "fast", sig["zeta"], offset=(90.0, 0.0))
+        g.wire("estimator", "fast", sig["zeta_hat"], offset=(0.0, -70.0))
+        g.wire("fast", "estimator", sig["u_F"], offset=(0.0, 70.0))
+        g.wire("fast", "actuator", sig["u_F"], offset=(-90.0, 40.0))
+        g.wire("actuator", "plant", sig["tau_F"], offset=(0.0, 90.0))
         if p.nnf.on:
-            g.block("fast_nn", f"NN_F (6.30), L = {p.nnf.n_hidden}, tuned by (6.35)", (760.0, 480.0))
-            g.wire("estimator", "fast_nn", sig["zeta_tilde"])
-            g.wire("fast_nn", "fast", sig["nnf_out"])
+            g.block("fast_nn", f"NN_F (6.30)\nL = {p.nnf.n_hidden}, tuned by (6.35)", (3.3 * X, 700.0))
+            g.wire("estimator", "fast_nn", sig["zeta_tilde"], offset=(-60.0, 0.0))
+            g.wire("fast_nn", "fast", sig["nnf_out"], offset=(60.0, 0.0))
     return g
 
 
@@ -183,20 +189,28 @@ def send_graph(rec: rr.RecordingStream, case: str, p: Params) -> LoopGraph:
     return g
 
 
-def graph_view(case: str) -> rrb.GraphView:
-    """A GraphView of one case's diagram, the force layout off (the positions are the layout)."""
+def graph_bounds(fast: bool) -> tuple[tuple[float, float], tuple[float, float]]:
+    """The (x, y) ranges the nodes of :func:`loop_graph` occupy, labels included, for the view's bounds."""
+    return (-170.0, 1890.0), (-250.0, 780.0 if fast else 330.0)
+
+
+def graph_view(case: str, fast: bool = False) -> rrb.GraphView:
+    """A GraphView of one case's diagram: the force layout off (the positions are the layout), framed."""
     import rerun.blueprint.archetypes as bpa
 
+    (x0, x1), (y0, y1) = graph_bounds(fast)
     return rrb.GraphView(
         origin=graph_path(case), name=f"Loop: {case}",
+        visual_bounds=rrb.VisualBounds2D(x_range=[x0, x1], y_range=[y0, y1]),
         force_link=bpa.ForceLink(enabled=False), force_many_body=bpa.ForceManyBody(enabled=False),
         force_position=bpa.ForcePosition(enabled=False), force_collision_radius=bpa.ForceCollisionRadius(enabled=False),
         force_center=bpa.ForceCenter(enabled=False),
     )
 
 
-def diagrams_tab(cases: list[str]) -> rrb.Container:
-    """The tab of every case's loop diagram (a grid), first in the blueprint."""
-    views = [graph_view(c) for c in cases]
-    cols = 1 if len(views) == 1 else 2 if len(views) <= 4 else 3
-    return rrb.Grid(*views, grid_columns=cols, name="Loop diagrams")
+def diagrams_tab(cases: Mapping[str, bp.CaseLayout]) -> rrb.Container:
+    """The tab of every case's loop diagram, first in the blueprint: stacked up to three cases, else a grid."""
+    views = [graph_view(c, any(s.name == "zeta" for s in lay.signals)) for c, lay in cases.items()]
+    if len(views) <= 3:
+        return rrb.Vertical(*views, name="Loop diagrams")
+    return rrb.Grid(*views, grid_columns=2 if len(views) <= 8 else 3, name="Loop diagrams")
