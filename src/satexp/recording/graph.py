@@ -18,6 +18,8 @@ from __future__ import annotations
 
 from collections.abc import Mapping
 from dataclasses import dataclass, field
+from pathlib import Path
+from typing import Any
 
 import rerun as rr
 import rerun.blueprint as rrb
@@ -214,3 +216,32 @@ def diagrams_tab(cases: Mapping[str, bp.CaseLayout]) -> rrb.Container:
     if len(views) <= 3:
         return rrb.Vertical(*views, name="Loop diagrams")
     return rrb.Grid(*views, grid_columns=2 if len(views) <= 8 else 3, name="Loop diagrams")
+
+
+def read_graphs(path: str | Path) -> dict[str, dict[str, list[Any]]]:
+    """The loop diagrams of a ``.rrd``: entity path -> ``node_ids``, ``labels``, ``edges`` (pairs).
+
+    Parameters
+    ----------
+    path : str or Path
+
+    Returns
+    -------
+    dict
+    """
+    from rerun.chunk import RrdReader
+
+    reader = RrdReader(Path(path))
+    out: dict[str, dict[str, list[Any]]] = {}
+    for chunk in reader.stream(store=reader.recordings()[0]):
+        ep = chunk.entity_path
+        if not ep.startswith(GRAPH_ROOT + "/"):
+            continue
+        batch = chunk.to_record_batch()
+        d = out.setdefault(ep, {"node_ids": [], "labels": [], "edges": []})
+        for col, key in (("GraphNodes:node_ids", "node_ids"), ("GraphNodes:labels", "labels")):
+            if col in batch.schema.names:
+                d[key] = list(batch.column(col)[batch.num_rows - 1].as_py())
+        if "GraphEdges:edges" in batch.schema.names:
+            d["edges"] = [(e["first"], e["second"]) for e in batch.column("GraphEdges:edges")[batch.num_rows - 1].as_py()]
+    return out
