@@ -10,8 +10,8 @@ is a small node on the edge, labelled with the entity path it is recorded at
 because ``rr.GraphEdges`` carries no labels.
 
 The nodes have fixed positions (a left-to-right loop, feedback above, the
-NN below, the fast loop underneath); the blueprint's GraphView turns the
-force layout off so they stay where they are put.
+NN below, the fast loop underneath): nodes with explicit positions stay
+where they are put, the view's force layout does not move them.
 """
 
 from __future__ import annotations
@@ -186,8 +186,7 @@ def send_graph(rec: rr.RecordingStream, case: str, p: Params) -> LoopGraph:
     g = loop_graph(case, p)
     path = graph_path(case)
     rec.log(path, rr.GraphNodes(g.ids, labels=g.labels, positions=g.positions, colors=g.colors, radii=g.radii,
-                                show_labels=True), static=True)
-    rec.log(path, rr.GraphEdges(g.edges, graph_type="directed"), static=True)
+                                show_labels=True), rr.GraphEdges(g.edges, graph_type="directed"), static=True)
     return g
 
 
@@ -197,17 +196,14 @@ def graph_bounds(fast: bool) -> tuple[tuple[float, float], tuple[float, float]]:
 
 
 def graph_view(case: str, fast: bool = False) -> rrb.GraphView:
-    """A GraphView of one case's diagram: the force layout off (the positions are the layout), framed."""
-    import rerun.blueprint.archetypes as bpa
+    """A GraphView of one case's diagram, framed on its nodes.
 
+    Nodes with explicit positions are not moved by the view's force layout,
+    so the view needs no force settings (each would cost a blueprint chunk).
+    """
     (x0, x1), (y0, y1) = graph_bounds(fast)
-    return rrb.GraphView(
-        origin=graph_path(case), name=f"Loop: {case}",
-        visual_bounds=rrb.VisualBounds2D(x_range=[x0, x1], y_range=[y0, y1]),
-        force_link=bpa.ForceLink(enabled=False), force_many_body=bpa.ForceManyBody(enabled=False),
-        force_position=bpa.ForcePosition(enabled=False), force_collision_radius=bpa.ForceCollisionRadius(enabled=False),
-        force_center=bpa.ForceCenter(enabled=False),
-    )
+    return rrb.GraphView(origin=graph_path(case), name=f"Loop: {case}",
+                         visual_bounds=rrb.VisualBounds2D(x_range=[x0, x1], y_range=[y0, y1]))
 
 
 def diagrams_tab(cases: Mapping[str, bp.CaseLayout]) -> rrb.Container:
