@@ -275,3 +275,23 @@ def test_cli_fmu_one_line_errors(tmp_path):
     assert main(["fmu", "pendulum", "--case", "nn", "-o", str(tmp_path / "ok.fmu")]) == 0
     assert validate_fmu(str(tmp_path / "ok.fmu")) == []
 
+
+
+def test_a_divergence_is_an_error_of_do_step_through_the_logger(tmp_path, capfd):
+    """--set bound=0.05: the state leaves the bound early; fmi2DoStep fails, the logger says when and why."""
+    f = str(build_fmu("pendulum", "pd", "closed-loop", tmp_path / "div.fmu", sets=["bound=0.05"]))
+    md, fmu, msgs, _cb = _slave_with_log(f)
+    fmu.setupExperiment(startTime=0.0)
+    fmu.enterInitializationMode()
+    fmu.exitInitializationMode()
+    res = satexp.run("pendulum", cases=["pd"], overrides={"bound": 0.05})["pd"]
+    assert res.status == "diverged"
+    k_fail = len(res.t) - 1  # satexp run keeps the samples up to the divergence
+    with pytest.raises(Exception):
+        for k in range(len(res.t) + 5):
+            fmu.doStep(currentCommunicationPoint=k * 0.001, communicationStepSize=0.001)
+    assert k == k_fail, (k, k_fail)
+    errors = [m for s, m in msgs if s == 3]
+    assert len(errors) == 1 and errors[0].startswith("fmi2DoStep: step to t = ") and "diverged" in errors[0].lower()
+    fmu.freeInstance()
+    assert capfd.readouterr().out == ""
