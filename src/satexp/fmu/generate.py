@@ -109,11 +109,16 @@ def compiler() -> list[str]:
     return cc
 
 
-def core_flags() -> list[str]:
-    """The flags the binding compiles the core with (``$SATEXP_CFLAGS``, always ``-ffp-contract=off``)."""
-    from ..engines._build_ffi import compile_flags
+CORE_FLAGS = ("-std=c99", "-O2", "-ffp-contract=off")
+"""Default flags: those of the binding (``engines/_build_ffi.py``, which cannot be imported from a
+wheel: it looks for ``csrc/`` at import)."""
 
-    return [f for f in compile_flags() if f != "-Wno-unused-parameter"]
+
+def core_flags() -> list[str]:
+    """The flags the binding compiles the core with: ``$SATEXP_CFLAGS`` or :data:`CORE_FLAGS`,
+    always with ``-ffp-contract=off`` (no FMA contraction: bit for bit with ``satexp run``)."""
+    flags = shlex.split(os.environ.get("SATEXP_CFLAGS", "")) or list(CORE_FLAGS)
+    return flags if "-ffp-contract=off" in flags else [*flags, "-ffp-contract=off"]
 
 
 # ---------------------------------------------------------------- a case
