@@ -210,33 +210,39 @@ def record_rt(path: Path, figures: dict[str, Any], raw: np.ndarray) -> Path:
                          columns=rr.Scalars.columns(scalars=us[:, j]))
     step = us[:, 2]
     hi = max(float(np.quantile(step, 0.999)) * 1.5, 1.0)
-    edges = np.linspace(0.0, hi, 101)
-    counts, _ = np.histogram(np.clip(step, 0.0, hi), bins=edges)
-    rec.log("/rt/step_histogram", rr.BarChart(counts.astype(np.float64)), static=True)
+    width = next(w for w in (0.05, 0.1, 0.2, 0.25, 0.5, 1.0, 2.0, 5.0, 10.0, 20.0, 50.0) if hi / w <= 200)
+    edges = np.arange(0.0, hi + width, width)
+    counts, _ = np.histogram(np.clip(step, 0.0, edges[-1] - 1e-9), bins=edges)
+    rec.log("/rt/step_histogram", rr.BarChart(counts.astype(np.float64), abscissa=edges[:-1] + width / 2,
+                                              widths=[width] * counts.size), static=True)
     s, o, la = figures["step_ns"], figures["output_ns"], figures["lateness_ns"]
     md = "\n".join([
         f"# Real-time loop: {exp} / {case}",
         f"{figures['steps']} steps of {period / 1000:g} µs ({figures['seconds']:g} s), {figures['scheduler']}, "
         f"memory {'locked' if figures['memory_locked'] else 'not locked'}; 1-min load before: "
         f"{figures['load_avg_1m_before']:.2f} on {figures['cpus']} CPUs.",
-        "", "| | p50 | p99 | p99.9 | max |", "|---|---|---|---|---|",
-        *[f"| {n} [µs] | {d['p50'] / 1e3:.2f} | {d['p99'] / 1e3:.2f} | {d['p99_9'] / 1e3:.2f} | {d['max'] / 1e3:.2f} |"
-          for n, d in (("step (output + advance)", s), ("output (u ready)", o), ("wake-up lateness", la))],
+        "", "| µs | p50 | p99 | p99.9 | max |", "|---|---|---|---|---|",
+        *[f"| {n} | {d['p50'] / 1e3:.2f} | {d['p99'] / 1e3:.2f} | {d['p99_9'] / 1e3:.1f} | {d['max'] / 1e3:.1f} |"
+          for n, d in (("step", s), ("output", o), ("lateness", la))],
+        "", "step = output + advance; output = the control u ready; lateness = wake-up - release.",
         "", f"Deadline misses ({period / 1000:g} µs): **{figures['deadline_misses']}** "
             f"(compute: {figures['misses_compute']}, wake-up: {figures['misses_wakeup']}).",
-        f"Histogram: 100 bins of {hi / 100:.3f} µs from 0 to {hi:.2f} µs (1.5 × p99.9; longer steps in the last bin).",
+        f"Histogram: bins of {width:g} µs up to {edges[-1]:g} µs (1.5 × p99.9; longer steps in the last bin).",
         "See docs/realtime.md for what these figures mean on a shared, non-real-time kernel."])
     rec.log("/rt/summary", rr.TextDocument(md, media_type=rr.MediaType.MARKDOWN), static=True)
     bp = rrb.Blueprint(
         rrb.Horizontal(
             rrb.Vertical(
-                rrb.BarChartView(origin="/rt/step_histogram", name="step time histogram (0.01 x 1.5 p99.9 µs bins)"),
-                rrb.TimeSeriesView(origin="/rt", contents=["/rt/step_us", "/rt/output_us", "/rt/lateness_us"],
-                                   name="per step [µs]"),
+                rrb.BarChartView(origin="/rt/step_histogram", name=f"step time histogram [µs], bins of {width:g} µs"),
+                rrb.TimeSeriesView(origin="/rt", contents=["/rt/step_us", "/rt/output_us"],
+                                   name="step and output time per step [µs]"),
+                rrb.TimeSeriesView(origin="/rt", contents=["/rt/lateness_us"], name="wake-up lateness per step [µs]"),
             ),
             rrb.TextDocumentView(origin="/rt/summary", name="figures"),
-            column_shares=[3.0, 1.2],
+            column_shares=[2.0, 1.3],
         ),
+        rrb.BlueprintPanel(state="collapsed"),
+        rrb.SelectionPanel(state="collapsed"),
         rrb.TimePanel(state="collapsed", timeline=TIMELINE),
         auto_views=False,
     )
