@@ -51,15 +51,15 @@ def test_the_figures_agree_with_the_raw_timings(exe, tmp_path):
     figures, raw, _ = run_rt("pendulum", "nn", seconds=0.3, json_path=jp, exe=exe)
     on_disk = json.loads(jp.read_text())
     assert on_disk["format"] == "satexp-rt/1" and on_disk["steps"] == 300 == raw.shape[0]
-    late, out, step = raw[:, 0], raw[:, 1], raw[:, 2]
-    for key, col in (("lateness_ns", late), ("output_ns", out), ("step_ns", step)):
+    late, out, step, cpu = raw[:, 0], raw[:, 1], raw[:, 2], raw[:, 3]
+    for key, col in (("lateness_ns", late), ("output_ns", out), ("step_ns", step), ("step_cpu_ns", cpu)):
         s = np.sort(col)
         n = len(s)
         for q, name in ((0.5, "p50"), (0.99, "p99"), (0.999, "p99_9")):
             assert on_disk[key][name] == s[int(np.ceil(q * n)) - 1], (key, name)  # nearest rank
         assert on_disk[key]["max"] == s[-1] and on_disk[key]["min"] == s[0]
     assert on_disk["worst_lateness_ns"] == late.max()
-    assert np.all(out <= step) and np.all(late >= 0)
+    assert np.all(out <= step) and np.all(late >= 0) and np.all(cpu > 0)
     period = on_disk["period_ns"]
     missed = late + step > period
     assert on_disk["deadline_misses"] == int(missed.sum())

@@ -11,6 +11,9 @@
  *   lateness  = wake-up time - scheduled release time,
  *   output    = time from wake-up to the control u (the controller's latency),
  *   step      = time from wake-up to the end of the step (output + advance),
+ *   step CPU  = the thread's CPU time over the step (CLOCK_THREAD_CPUTIME_ID,
+ *               read just outside the step): a step that is long in wall time
+ *               but not in CPU time was interrupted or preempted, not slow,
  *
  * for every step, and counts deadline misses: a step that ends after the
  * next release (release + period).  A miss is "compute" when the step alone
@@ -20,7 +23,7 @@
  * usage: sx_rt CASEFILE [--seconds S] [--period-us P] [--json FILE]
  *              [--raw FILE] [--dump FILE] [--fifo]
  *   CASEFILE  written by `satexp rt ... --write-case FILE` (or by satexp rt itself)
- *   --raw     int64 per step: lateness, output, step [ns] (3 columns)
+ *   --raw     int64 per step: lateness, output, step, step CPU [ns] (4 columns)
  *   --dump    the samples: t, x (ny), u (nj), tau (nj) per step, doubles
  *   --fifo    ask for SCHED_FIFO (needs the privilege; reported either way)
  *
@@ -57,6 +60,13 @@ static int64_t now_ns(void)
 {
     struct timespec t;
     clock_gettime(CLOCK_MONOTONIC, &t);
+    return ns_of(&t);
+}
+
+static int64_t cpu_ns(void)
+{
+    struct timespec t;
+    clock_gettime(CLOCK_THREAD_CPUTIME_ID, &t);
     return ns_of(&t);
 }
 
@@ -155,10 +165,10 @@ int main(int argc, char **argv)
     long period_ns = 1000000, n, k, done = 0, misses = 0, miss_compute = 0, miss_wake = 0;
     const char *json = NULL, *raw = NULL, *dumpf = NULL, *casefile = NULL;
     int fifo = 0, i, st = SX_OK, locked, fifo_ok = 0, width = 0;
-    int64_t *late, *outp, *step, *tmp, t_rel, t_wake, t_out, t_done, worst_late = 0;
+    int64_t *late, *outp, *step, *cpu, *tmp, t_rel, t_wake, t_out, t_done, c0, c1, worst_late = 0;
     struct timespec rel;
     char err[512];
-    rt_stats s_late, s_out, s_step;
+    rt_stats s_late, s_out, s_step, s_cpu;
     FILE *f;
 
     for (i = 1; i < argc; i++) {
@@ -188,10 +198,11 @@ int main(int argc, char **argv)
     late = (int64_t *)calloc((size_t)n, sizeof(int64_t));
     outp = (int64_t *)calloc((size_t)n, sizeof(int64_t));
     step = (int64_t *)calloc((size_t)n, sizeof(int64_t));
+    cpu = (int64_t *)calloc((size_t)n, sizeof(int64_t));
     tmp = (int64_t *)calloc((size_t)n, sizeof(int64_t));
     width = 1 + z.ny + 2 * z.nj;
     if (dumpf) dump = (double *)calloc((size_t)n * (size_t)width, sizeof(double));
-    if (!work || !late || !outp || !step || !tmp || (dumpf && !dump)) { fprintf(stderr, "sx_rt: out of memory\n"); return 1; }
+    if (!work || !late || !outp || !step || !cpu || !tmp || (dumpf && !dump)) { fprintf(stderr, "sx_rt: out of memory\n"); return 1; }
     st = sx_sim_init(&sim, &c.p, work, z.work_len, c.V, c.v0, c.VF, c.vF0);
     if (st == SX_OK) st = sx_sim_reset(&sim, c.W0, z.nfast ? c.WF0 : NULL);
     if (st != SX_OK) { fprintf(stderr, "sx_rt: sx_sim_init: %s\n", sx_strerror(st)); return 1; }
@@ -205,7 +216,7 @@ int main(int argc, char **argv)
         if (!fifo_ok) fprintf(stderr, "sx_rt: SCHED_FIFO refused (%s); running as SCHED_OTHER\n", strerror(errno));
     }
     /* touch every buffer once, so that no page fault lands inside the loop */
-    for (k = 0; k < n; k++) late[k] = outp[k] = step[k] = tmp[k] = 0;
+    for (k = 0; k < n; k++) late[k] = outp[k] = step[k] = cpu[k] = tmp[k] = 0;
     if (dump) memset(dump, 0, sizeof(double) * (size_t)n * (size_t)width);
 
     clock_gettime(CLOCK_MONOTONIC, &rel);
@@ -215,11 +226,14 @@ int main(int argc, char **argv)
         rel.tv_nsec = (long)(t_rel % 1000000000LL);
         while (clock_nanosleep(CLOCK_MONOTONIC, TIMER_ABSTIME, &rel, NULL) == EINTR) {
         }
+        c0 = cpu_ns();
         t_wake = now_ns();
         st = sx_sim_output(&sim, c.ref + (size_t)k * (size_t)c.nref, NULL);
         t_out = now_ns();
         if (st == SX_OK && k + 1 < n) st = sx_sim_advance(&sim);
         t_done = now_ns();
+        c1 = cpu_ns();
+        cpu[k] = c1 - c0;
         late[k] = t_wake - t_rel;
         outp[k] = t_out - t_wake;
         step[k] = t_done - t_wake;
@@ -242,9 +256,9 @@ int main(int argc, char **argv)
     }
     if (raw && (f = fopen(raw, "wb")) != NULL) {
         for (k = 0; k < done; k++) {
-            int64_t r3[3];
-            r3[0] = late[k]; r3[1] = outp[k]; r3[2] = step[k];
-            fwrite(r3, sizeof(int64_t), 3, f);
+            int64_t r4[4];
+            r4[0] = late[k]; r4[1] = outp[k]; r4[2] = step[k]; r4[3] = cpu[k];
+            fwrite(r4, sizeof(int64_t), 4, f);
         }
         fclose(f);
     }
@@ -255,11 +269,14 @@ int main(int argc, char **argv)
     memcpy(tmp, late, sizeof(int64_t) * (size_t)done); s_late = stats_of(tmp, done);
     memcpy(tmp, outp, sizeof(int64_t) * (size_t)done); s_out = stats_of(tmp, done);
     memcpy(tmp, step, sizeof(int64_t) * (size_t)done); s_step = stats_of(tmp, done);
+    memcpy(tmp, cpu, sizeof(int64_t) * (size_t)done); s_cpu = stats_of(tmp, done);
 
     printf("sx_rt: %ld steps of %ld us (%.3f s), %s%s\n", done, period_ns / 1000, (double)done * (double)period_ns * 1e-9,
            fifo_ok ? "SCHED_FIFO" : "SCHED_OTHER", locked ? ", memory locked" : ", memory not locked");
     printf("  step time   p50 %7.2f us  p99 %7.2f us  p99.9 %7.2f us  max %8.2f us\n", s_step.p50 * 1e-3,
            s_step.p99 * 1e-3, s_step.p999 * 1e-3, s_step.max * 1e-3);
+    printf("  step CPU    p50 %7.2f us  p99 %7.2f us  p99.9 %7.2f us  max %8.2f us (thread CPU time)\n",
+           s_cpu.p50 * 1e-3, s_cpu.p99 * 1e-3, s_cpu.p999 * 1e-3, s_cpu.max * 1e-3);
     printf("  output (u)  p50 %7.2f us  p99 %7.2f us  p99.9 %7.2f us  max %8.2f us\n", s_out.p50 * 1e-3,
            s_out.p99 * 1e-3, s_out.p999 * 1e-3, s_out.max * 1e-3);
     printf("  lateness    p50 %7.2f us  p99 %7.2f us  p99.9 %7.2f us  max %8.2f us (worst wake-up)\n",
@@ -274,13 +291,14 @@ int main(int argc, char **argv)
         fprintf(f, "  \"scheduler\": \"%s\",\n  \"memory_locked\": %s,\n", fifo_ok ? "SCHED_FIFO" : "SCHED_OTHER",
                 locked ? "true" : "false");
         put_stats(f, "step_ns", &s_step, 0);
+        put_stats(f, "step_cpu_ns", &s_cpu, 0);
         put_stats(f, "output_ns", &s_out, 0);
         put_stats(f, "lateness_ns", &s_late, 0);
         fprintf(f, "  \"worst_lateness_ns\": %lld,\n  \"deadline_misses\": %ld,\n  \"misses_compute\": %ld,\n"
                    "  \"misses_wakeup\": %ld\n}\n", (long long)worst_late, misses, miss_compute, miss_wake);
         fclose(f);
     }
-    free(work); free(late); free(outp); free(step); free(tmp); free(dump);
+    free(work); free(late); free(outp); free(step); free(cpu); free(tmp); free(dump);
     free(c.V); free(c.v0); free(c.VF); free(c.vF0); free(c.W0); free(c.WF0); free(c.ref);
     return st == SX_OK ? 0 : 1;
 }

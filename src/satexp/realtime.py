@@ -141,7 +141,7 @@ def run_rt(experiment: str, case: str, seconds: float = 10.0, period_us: int = 1
     -------
     (dict, ndarray, str)
         The JSON figures (plus ``experiment``, ``case``, ``load``), the raw
-        per-step timings [steps x 3] (lateness, output, step; ns) and the
+        per-step timings [steps x 4] (lateness, output, step, step CPU; ns) and the
         program's printed summary.
 
     Raises
@@ -169,7 +169,7 @@ def run_rt(experiment: str, case: str, seconds: float = 10.0, period_us: int = 1
         if r.returncode not in (0, 1) or not Path(jp).is_file():
             raise SatexpError(f"satexp rt: sx_rt failed ({r.returncode}): {(r.stderr.strip() or r.stdout.strip())[:300]}")
         figures = json.loads(Path(jp).read_text())
-        raw = np.fromfile(t / "raw.bin", dtype=np.int64).reshape(-1, 3)
+        raw = np.fromfile(t / "raw.bin", dtype=np.int64).reshape(-1, 4)
     figures.update(experiment=experiment, case=case, seed=c.seed, load_avg_1m_before=load_before[0],
                    cpus=os.cpu_count())
     if json_path is not None:
@@ -186,8 +186,8 @@ def record_rt(path: Path, figures: dict[str, Any], raw: np.ndarray) -> Path:
         The ``.rrd`` file.
     figures : dict
         From :func:`run_rt`.
-    raw : ndarray [steps x 3]
-        Lateness, output and step time per step [ns].
+    raw : ndarray [steps x 4]
+        Lateness, output, step and step CPU time per step [ns].
 
     Returns
     -------
@@ -205,7 +205,7 @@ def record_rt(path: Path, figures: dict[str, Any], raw: np.ndarray) -> Path:
     period = figures["period_ns"]
     ns = np.arange(raw.shape[0], dtype=np.int64) * period
     us = raw.astype(np.float64) * 1e-3
-    for j, name in enumerate(("lateness_us", "output_us", "step_us")):
+    for j, name in enumerate(("lateness_us", "output_us", "step_us", "step_cpu_us")):
         rec.send_columns(f"/rt/{name}", indexes=[rr.TimeColumn(TIMELINE, duration=ns * 1e-9)],
                          columns=rr.Scalars.columns(scalars=us[:, j]))
     step = us[:, 2]
@@ -215,7 +215,7 @@ def record_rt(path: Path, figures: dict[str, Any], raw: np.ndarray) -> Path:
     counts, _ = np.histogram(np.clip(step, 0.0, edges[-1] - 1e-9), bins=edges)
     rec.log("/rt/step_histogram", rr.BarChart(counts.astype(np.float64), abscissa=edges[:-1] + width / 2,
                                               widths=[width] * counts.size), static=True)
-    s, o, la = figures["step_ns"], figures["output_ns"], figures["lateness_ns"]
+    s, o, la, cp = figures["step_ns"], figures["output_ns"], figures["lateness_ns"], figures["step_cpu_ns"]
     md = "\n".join([
         f"# Real-time loop: {exp} / {case}",
         f"{figures['steps']} steps of {period / 1000:g} µs ({figures['seconds']:g} s), {figures['scheduler']}, "
@@ -223,8 +223,9 @@ def record_rt(path: Path, figures: dict[str, Any], raw: np.ndarray) -> Path:
         f"{figures['load_avg_1m_before']:.2f} on {figures['cpus']} CPUs.",
         "", "| µs | p50 | p99 | p99.9 | max |", "|---|---|---|---|---|",
         *[f"| {n} | {d['p50'] / 1e3:.2f} | {d['p99'] / 1e3:.2f} | {d['p99_9'] / 1e3:.1f} | {d['max'] / 1e3:.1f} |"
-          for n, d in (("step", s), ("output", o), ("lateness", la))],
-        "", "step = output + advance; output = the control u ready; lateness = wake-up - release.",
+          for n, d in (("step", s), ("step CPU", cp), ("output", o), ("lateness", la))],
+        "", "step = output + advance (wall time); step CPU = the thread's CPU time over it; output = the "
+            "control u ready; lateness = wake-up - release.",
         "", f"Deadline misses ({period / 1000:g} µs): **{figures['deadline_misses']}** "
             f"(compute: {figures['misses_compute']}, wake-up: {figures['misses_wakeup']}).",
         f"Histogram: bins of {width:g} µs up to {edges[-1]:g} µs (1.5 × p99.9; longer steps in the last bin).",
@@ -234,8 +235,8 @@ def record_rt(path: Path, figures: dict[str, Any], raw: np.ndarray) -> Path:
         rrb.Horizontal(
             rrb.Vertical(
                 rrb.BarChartView(origin="/rt/step_histogram", name=f"step time histogram [µs], bins of {width:g} µs"),
-                rrb.TimeSeriesView(origin="/rt", contents=["/rt/step_us", "/rt/output_us"],
-                                   name="step and output time per step [µs]"),
+                rrb.TimeSeriesView(origin="/rt", contents=["/rt/step_us", "/rt/step_cpu_us", "/rt/output_us"],
+                                   name="step, step CPU and output time per step [µs]"),
                 rrb.TimeSeriesView(origin="/rt", contents=["/rt/lateness_us"], name="wake-up lateness per step [µs]"),
             ),
             rrb.TextDocumentView(origin="/rt/summary", name="figures"),
