@@ -87,12 +87,23 @@ def test_case_file_and_prebuilt_program(exe, tmp_path):
 
 
 def test_make_realtime_builds_warning_free(tmp_path):
-    env = dict(os.environ)
-    r = subprocess.run(["make", "-s", "realtime"], cwd=ROOT, capture_output=True, text=True, env=env, check=False,
-                       timeout=300)
+    """`make realtime` in a copy of the Makefile and the sources (the tree's build/ may hold other
+    objects, e.g. `make sanitize`'s), under the project's -Werror set."""
+    import shutil
+
+    for rel in ("Makefile", "csrc", "examples/realtime"):
+        src, dst = ROOT / rel, tmp_path / rel
+        if src.is_dir():
+            shutil.copytree(src, dst)
+        else:
+            shutil.copy2(src, dst)
+    env = {k: v for k, v in os.environ.items() if k not in ("CFLAGS", "MAKEFLAGS", "MFLAGS")}
+    r = subprocess.run(["make", "-s", "realtime"], cwd=tmp_path, capture_output=True, text=True, env=env,
+                       check=False, timeout=600)
     assert r.returncode == 0, r.stderr
     assert "warning" not in r.stderr
-    assert (ROOT / "build" / "sx_rt").is_file()
+    out = subprocess.run([str(tmp_path / "build" / "sx_rt")], capture_output=True, text=True, check=False)
+    assert out.returncode == 2 and "usage" in out.stderr
 
 
 def test_cli_rt_one_line_errors(tmp_path, capsys):
