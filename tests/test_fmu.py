@@ -32,7 +32,9 @@ from satexp.core.trajectory import reference_rows  # noqa: E402
 from satexp.fmu import build_fmu, case_inputs  # noqa: E402
 
 STRICT = ["-Wall", "-Wextra", "-Wpedantic", "-Werror"]
-CLOSED = [("pendulum", "pd"), ("pendulum", "nn"), ("twolink", "nn")]
+CLOSED = [("pendulum", "pd"), ("pendulum", "nn"), ("twolink", "nn"),
+          # beyond the three: the PID law's states, a stateful actuator, the fast loop with both NNs
+          ("antiwindup", "pend_vlpi"), ("actuators", "pend-backlash_nn"), ("flexible_sine", "nn")]
 CONTROLLER = [("pendulum", "nn"), ("twolink", "nn")]
 
 
