@@ -440,7 +440,7 @@ def model_description(c: Case, part: str, vars_: list[Var], guid: str, ident: st
     -------
     str
     """
-    from .. import __version__
+    from .._version import __version__
 
     p = c.params
     what = ("plant + tracking law + NN compensator + actuator, reference inside; outputs every signal of the case"

@@ -400,6 +400,7 @@ def build_blueprint(
     cases: Mapping[str, CaseLayout],
     figures: Sequence[Figure],
     active_tab: int = 0,
+    first: rrb.Container | None = None,
 ) -> rrb.Blueprint:
     """The default blueprint of a run of ``experiment``.
 
@@ -413,6 +414,9 @@ def build_blueprint(
         The experiment's figures; one view each.
     active_tab : int
         Tab shown first (0: the loop diagrams; 1: the figures; 2 + i: the signals of case i).
+    first : rerun.blueprint.Container, optional
+        The tab placed before the figures: the loop diagrams of :func:`satexp.recording.graph.diagrams_tab`
+        (built by the caller, so this module does not depend on the graph's).
 
     Returns
     -------
@@ -433,9 +437,7 @@ def build_blueprint(
         )
     else:
         main = rrb.Horizontal(summary, name=f"{experiment}: summary")
-    from .graph import diagrams_tab  # the loop diagrams (Figs. 3.1, 4.1, 6.2), first
-
-    tabs: list[rrb.Container | rrb.View] = [diagrams_tab(cases), main]
+    tabs: list[rrb.Container | rrb.View] = ([first] if first is not None else []) + [main]
     for ci, (case, layout) in enumerate(cases.items()):
         views: list[rrb.View] = [case_view(case)]
         for block in layout.nn_blocks:

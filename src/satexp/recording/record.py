@@ -55,7 +55,7 @@ from ..core.result import SimResult
 from ..core.signals import SignalInfo, catalogue
 from ..experiments.figures import Figure
 from . import blueprint as bp
-from .graph import send_graph
+from .graph import diagrams_tab, send_graph
 
 APPLICATION_ID = "satexp"
 
@@ -390,7 +390,8 @@ class RunRecorder:
                 raise RecordingError("nothing to record: the run has no cases")
             figures, skipped = _drawable(self.figures, list(self.cases))
             try:
-                blueprint = bp.build_blueprint(self.experiment, self._layouts, figures)
+                blueprint = bp.build_blueprint(self.experiment, self._layouts, figures,
+                                               first=diagrams_tab(self._layouts))
             except bp.BlueprintError as exc:
                 raise RecordingError(str(exc)) from None
             rec = self._rec
@@ -545,7 +546,8 @@ def record_comparison(
             figs.append(Figure(f.id, f"{f.title} [{' vs '.join(labels)}]", keys, list(f.signals),
                                list(f.components), f.limits))
     try:
-        blueprint = bp.build_blueprint(f"{experiment}: {' vs '.join(labels)}", layouts, figs)
+        blueprint = bp.build_blueprint(f"{experiment}: {' vs '.join(labels)}", layouts, figs,
+                                       first=diagrams_tab(layouts))
     except bp.BlueprintError as exc:
         raise RecordingError(str(exc)) from None
     path = Path(path)
