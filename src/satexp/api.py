@@ -145,6 +145,9 @@ def run(experiment: str, seed: int | str = 0, cases: list[str] | None = None,
     req = runs.make_request(load_experiment(experiment), seed=seed, engine=engine, cases=cases,
                             sets=_overrides(overrides))
     if runs_dir is None and not record:
+        from .runs.limits import check_run
+
+        check_run(req.cases.values(), 1, False, None, origin=f"satexp.run({experiment!r})")
         out = runs.compute(req)
         res = RunResult(req.experiment, req.seed, req.engine, out.status, out.message)
         for name, o in out.cases.items():

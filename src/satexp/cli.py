@@ -212,13 +212,18 @@ def _run(args: argparse.Namespace, recorder: Any) -> int:
     spec = _load_experiment(args.experiment)
     overrides = [parse_override(s) for s in args.set or []]
     if args.seeds is not None:
-        seeds: list[int | str] = list(runs.parse_seed_range(args.seeds))
+        seeds: Sequence[int | str] = runs.parse_seed_range(args.seeds)  # a range: nothing per seed is built
     elif args.seed is not None:
         seeds = [runs.parse_seed(args.seed)]
     else:
         seeds = [spec.meta.seed]
     req0 = runs.make_request(spec, seeds[0], args.engine, args.case or None, args.set, overrides)
     runs_dir = Path(args.runs_dir)
+    from .runs.limits import check_run, disk_note
+
+    note = disk_note(check_run(req0.cases.values(), len(seeds), not args.no_record, runs_dir), runs_dir)
+    if note:
+        print(note, file=sys.stderr)
     urls = _live_urls(args)
     stream: contextlib.AbstractContextManager[Any] = contextlib.nullcontext()
     if urls:
@@ -698,6 +703,7 @@ class _SweepProgress:
 def cmd_sweep(args: argparse.Namespace) -> int:
     """``satexp sweep``: every (seed, grid point, case) as one run, on a process pool or Dask."""
     import json as _json
+    import os
 
     from .runs import parse_seed_range
     from .runs.registry import Registry
@@ -724,7 +730,7 @@ def cmd_sweep(args: argparse.Namespace) -> int:
             raise SatexpError("sweep needs EXPERIMENT and --seeds A:B (or --resume SWEEP_ID)")
         seeds = parse_seed_range(seeds_arg)
     spec = _load_experiment(experiment)
-    pl = plan(spec, seeds, cases, grid, sets, engine)
+    pl = plan(spec, seeds, cases, grid, sets, engine, record=args.record, workers=args.workers, runs_dir=runs_dir)
     if args.resume and not pl.sweep_id.startswith(args.resume):
         raise SatexpError(f"--resume {args.resume}: the spec of {experiment!r} changed since the sweep "
                           f"(now {pl.sweep_id}); restore it or start a new sweep")
@@ -736,6 +742,12 @@ def cmd_sweep(args: argparse.Namespace) -> int:
     if args.workers is not None and args.workers < 1:
         raise SatexpError(f"--workers {args.workers}: expected >= 1")
     bar = _SweepProgress(f"sweep {pl.sweep_id}", not args.no_progress)
+    from .runs.limits import disk_note, estimate_sweep
+
+    note = disk_note(estimate_sweep(len(pl.points), len(seeds), [pl.params[(0, c)] for c in pl.cases], args.record,
+                                    args.workers or os.cpu_count() or 1), runs_dir)
+    if note:
+        print(note, file=sys.stderr)
     print(f"sweep {pl.sweep_id}: {pl.n_runs} runs ({len(pl.points)} grid points x {len(seeds)} seeds x "
           f"{len(pl.cases)} cases), executor {args.executor}")
     try:
@@ -816,6 +828,20 @@ def cmd_claims(args: argparse.Namespace) -> int:
     print(claims.write(doc, args.seeds))
     print(f"written into {doc}")
     return EXIT_OK
+
+
+MAX_WORKERS = 1024
+
+
+def _workers_arg(text: str) -> int:
+    """``--workers N``: an integer 1..:data:`MAX_WORKERS` (``1e20`` or ``10**20`` is one line, not an OverflowError)."""
+    try:
+        n = int(text)
+    except ValueError:
+        raise argparse.ArgumentTypeError(f"expected an integer 1..{MAX_WORKERS}, got {text!r}") from None
+    if not 1 <= n <= MAX_WORKERS:
+        raise argparse.ArgumentTypeError(f"expected an integer 1..{MAX_WORKERS}, got {text!r}")
+    return n
 
 
 def build_parser() -> argparse.ArgumentParser:
@@ -969,7 +995,7 @@ def build_parser() -> argparse.ArgumentParser:
     p.add_argument("--executor", default="local", metavar="local|dask|dask://HOST:PORT",
                    help="local: a process pool (default); dask: a LocalCluster; dask://HOST:PORT or "
                         "tls://HOST:PORT: a running scheduler")
-    p.add_argument("--workers", type=int, metavar="N", help="worker processes (default: the cores)")
+    p.add_argument("--workers", type=_workers_arg, metavar="N", help="worker processes (default: the cores)")
     p.add_argument("--record", default="none", choices=("none", "summary", "all"),
                    help="none: metrics only (default); summary: also a .rrd of the distributions and the e1 "
                         "envelope; all: a full run folder per run")

@@ -691,10 +691,18 @@ def sizes(p: Params) -> Sizes:
 
 
 def signal_width(p: Params) -> int:
-    """Doubles written per sample into the signal columns (every signal, plus t)."""
-    from .signals import catalogue  # (signals imports this module)
+    """Doubles written per sample into the signal columns (every signal, plus t).
 
-    return 1 + sum(info.width for info in catalogue(p))
+    Arithmetic on the sizes -- the twin of ``1 + sum(i.width for i in catalogue(p))``, which builds a label
+    per weight (10⁹ strings for ``nn.n_hidden = 1e9``); tests/test_limits.py checks they agree on every case.
+    """
+    nj, ny = p.nj, p.ny
+    w = 1 + 3 * ny + 8 * nj + 1 + (p.nn.n_hidden + 1) * nj  # t; xd x e; r w v u tau delta tau_needed nn_out; |W|; W
+    if p.controller.law == "pid":
+        w += nj  # u_i
+    if p.nfast:
+        w += 26 + p.nnf.n_hidden + 1  # zeta .. tip (26 columns), W_F
+    return w
 
 
 def max_bytes() -> int:

@@ -57,6 +57,9 @@ def run(req: RunRequest, runs_dir: Path, record: bool = True, argv: list[str] | 
         while storing is re-raised after the registry row says
         ``interrupted``.
     """
+    from .limits import check_run
+
+    check_run(req.cases.values(), 1, record, runs_dir)  # before any row or folder (one line past the limits)
     t0 = time.perf_counter()
     reg = Registry(runs_dir)
     reg.ensure()  # a damaged registry is reported before any run folder is created

@@ -149,8 +149,8 @@ def parse_seed(text: str) -> int | str:
     return s
 
 
-def parse_seed_range(text: str) -> list[int]:
-    """``A:B`` -> seeds A, A+1, ..., B-1 (Python range semantics).
+def parse_seed_range(text: str) -> range:
+    """``A:B`` -> seeds A, A+1, ..., B-1 (a :class:`range`: nothing per seed is built, whatever B is).
 
     Raises
     ------
@@ -163,7 +163,7 @@ def parse_seed_range(text: str) -> list[int]:
     a, b = int(m.group(1)), int(m.group(2))
     if b <= a:
         raise SatexpError(f"--seeds {text!r}: empty seed range (A:B runs seeds A..B-1, so B must be > A)")
-    return list(range(a, b))
+    return range(a, b)
 
 
 def make_request(spec: ExperimentSpec, seed: int | str | None = None, engine: str = "c",

@@ -146,21 +146,31 @@ def parse_grid(args: list[str]) -> list[tuple[str, list[str]]]:
     return axes
 
 
-def plan(spec: ExperimentSpec, seeds: list[int], cases: list[str] | None, grid: list[str],
-         sets: list[str], engine: str) -> SweepPlan:
+def plan(spec: ExperimentSpec, seeds: list[int] | range, cases: list[str] | None, grid: list[str],
+         sets: list[str], engine: str, record: str = "none", workers: int | None = None,
+         runs_dir: Path | None = None) -> SweepPlan:
     """Resolve a sweep: every grid point's Params for every case, through the spec's override machinery.
+
+    The whole sweep (grid points x seeds x cases) is checked against the memory and disk limits
+    (:func:`satexp.runs.limits.check_sweep`) before the grid's product is built.
 
     Raises
     ------
     SatexpError
-        A bad key or value (one line naming the ``--set``/``--grid`` argument).
+        A bad key or value (one line naming the ``--set``/``--grid`` argument), or a sweep past the limits.
     """
+    from .limits import check_sweep, grid_points
     from .request import make_request
 
+    # the bookkeeping of the whole grid first, from the value counts alone (no value parsed, no case resolved)
+    counts = [(a, split_values(a.partition("=")[2])) for a in grid]
+    check_sweep(grid_points(counts), len(seeds), [], record, workers, runs_dir,
+                n_cases=len(cases) if cases else len(spec.cases))
     axes = parse_grid(grid)
     base_over = [parse_override(s) for s in sets]
     req0 = make_request(spec, seeds[0], engine, cases, sets, base_over)
     case_names = list(req0.cases)
+    check_sweep(grid_points(axes), len(seeds), list(req0.cases.values()), record, workers, runs_dir)
     points: list[GridPoint] = []
     params: dict[tuple[int, str], Params] = {}
     combos = list(itertools.product(*[[f"{k}={v}" for v in vs] for k, vs in axes])) if axes else [()]
@@ -173,10 +183,17 @@ def plan(spec: ExperimentSpec, seeds: list[int], cases: list[str] | None, grid: 
             params[(i, c)] = p
         points.append(GridPoint(i, list(combo), ", ".join(combo) or "(base)"))
     definition = {"format": "satexp-sweep/1", "experiment": spec.name, "spec_sha256": req0.meta["spec_sha256"],
-                  "seeds": [seeds[0], seeds[-1] + 1] if seeds == list(range(seeds[0], seeds[-1] + 1)) else seeds,
+                  "seeds": [seeds[0], seeds[-1] + 1] if _contiguous(seeds) else list(seeds),
                   "cases": case_names, "grid": [[k, vs] for k, vs in axes], "sets": list(sets), "engine": engine}
     h = hashlib.sha256(json.dumps(definition, sort_keys=True).encode()).hexdigest()
     return SweepPlan(f"sw-{spec.name}-{h[:12]}", h, definition, points, params, list(seeds), case_names, engine)
+
+
+def _contiguous(seeds: list[int] | range) -> bool:
+    """Seeds A, A+1, ..., B-1 (stored as [A, B])."""
+    if isinstance(seeds, range):
+        return seeds.step == 1
+    return list(seeds) == list(range(seeds[0], seeds[-1] + 1))
 
 
 # ------------------------------------------------------------------ workers
