@@ -40,6 +40,8 @@ from ..errors import SatexpError
 PARAMS_BYTES = 24_000
 RUN_ITEM_BYTES = 600
 ROW_DISK_BYTES = 12_000
+CASE_FILES_BYTES = 40_000  # per case: ~45 npy+zip headers (~250 B each), its spec.json and metrics.json share
+RUN_FILES_BYTES = 24_000  # per run folder: env.json, the spec's TOML source in spec.json, weights.npz headers
 SUMMARY_POINTS = 400  # e1 samples per run with --record summary (satexp.runs.sweep.SUMMARY_POINTS)
 RRD_FACTOR = 1.5  # a .rrd holds every signal column again, plus chunk headers (docs/recording.md)
 DISK_NOTE_RUNS = 10  # a request of this many runs or more prints its disk estimate first
@@ -70,9 +72,11 @@ def case_bytes(p: Params) -> int:
 
 
 def case_disk(p: Params, record: bool) -> int:
-    """Bytes one case writes into a run folder: its columns in ``signals.npz``, and the ``.rrd`` when recorded."""
+    """Bytes one case writes into a run folder: its columns in ``signals.npz`` (with the zip and npy headers of
+    each signal), its weights and its share of spec.json / metrics.json, and the ``.rrd`` when recorded."""
     cols = 8 * p.n_samples * signal_width(p)
-    return int(cols * (1 + (RRD_FACTOR if record else 0)))
+    weights = 8 * (p.nn.n_hidden * (p.nn_in + 1) + (p.nnf.n_hidden * (p.nnf_in + 1) if p.nfast else 0))
+    return int(cols * (1 + (RRD_FACTOR if record else 0))) + CASE_FILES_BYTES + 2 * weights
 
 
 @dataclass(frozen=True)
@@ -129,7 +133,7 @@ def estimate_run(cases: Iterable[Params], n_seeds: int, record: bool, stored: bo
     mem = sum(case_bytes(p) for p in cases)
     if record:
         mem += max((case_bytes(p) for p in cases), default=0)  # the recorder's copy of the largest case
-    disk = n_seeds * sum(case_disk(p, record) for p in cases) if stored else 0
+    disk = n_seeds * (RUN_FILES_BYTES + sum(case_disk(p, record) for p in cases)) if stored else 0
     return Estimate(mem, disk, n_seeds, f"{n_seeds} run(s) x {len(cases)} case(s)")
 
 
