@@ -94,16 +94,19 @@ def test_signal_during_a_run_then_again(tmp_path: Path, sig: int) -> None:
     args = ("run", "flexible_sine", "--no-record", "--set", f"{T}=6", "--runs-dir", str(runs_dir))
     assert satexp_run(*args[:-2], "--runs-dir", str(tmp_path / "warm")).returncode == 0  # warm caches
     outcomes = []
-    for _ in range(4):  # random points of a run: start-up, a case, writing
-        n0 = len(rows(runs_dir)) if (runs_dir / "registry.sqlite").exists() else 0
-        p = satexp_proc(*args)
-        _, err = kill_at(p, sig, rng.uniform(0.3, 1.3))
-        n1 = len(rows(runs_dir)) if (runs_dir / "registry.sqlite").exists() else 0
-        if p.returncode == -sig and sig != signal.SIGKILL:
-            # only during interpreter start-up, before satexp installed its handlers: nothing registered
-            assert n1 == n0, ("a signal killed the process after it had registered its run", err)
-            continue
-        assert "Traceback" not in err, err
+    for i in range(4):  # random points of a run after start-up: loading the spec, a case, writing
+        ready = tmp_path / f"ready-{i}"
+        p = subprocess.Popen([sys.executable, "-m", "satexp.cli", *args],
+                             env={**env_with_src(), "SATEXP_READY_FILE": str(ready)},
+                             stdout=subprocess.PIPE, stderr=subprocess.PIPE, text=True)
+        t0 = time.monotonic()
+        while not ready.exists() and p.poll() is None and time.monotonic() - t0 < 60:
+            time.sleep(0.005)  # the signal goes only once satexp handles it (not during Python's site import)
+        assert ready.exists(), "the run never reported it was past start-up"
+        _, err = kill_at(p, sig, rng.uniform(0.0, 1.0))
+        assert "Traceback" not in err and "Fatal Python error" not in err, err
+        if sig != signal.SIGKILL:
+            assert p.returncode in (0, 130), (p.returncode, err)
         outcomes.append(p.returncode)
     assert satexp_run(*args).returncode == 0  # "resume": the run again
     rs = rows(runs_dir)

@@ -1020,6 +1020,25 @@ def build_parser() -> argparse.ArgumentParser:
     return top
 
 
+ENV_READY_FILE = "SATEXP_READY_FILE"
+
+
+def _signal_ready() -> None:
+    """Create ``$SATEXP_READY_FILE`` (if set) once Ctrl-C and SIGTERM are satexp's to handle.
+
+    For supervisors and tests that signal a run: before this point the interpreter is still starting
+    (a SIGINT during Python's own site import is Python's "Fatal Python error", not satexp's).
+    """
+    import os
+
+    path = os.environ.get(ENV_READY_FILE)
+    if path:
+        try:
+            Path(path).write_text(f"{os.getpid()}\n", encoding="utf-8")
+        except OSError as e:
+            print(f"satexp: warning: ${ENV_READY_FILE}={path}: {e.strerror}", file=sys.stderr)
+
+
 def main(argv: Sequence[str] | None = None) -> int:
     """Entry point of the ``satexp`` console script.
 
@@ -1042,6 +1061,7 @@ def main(argv: Sequence[str] | None = None) -> int:
         return EXIT_INTERRUPTED
     argv = list(sys.argv[1:] if argv is None else argv)
     terminate_as_interrupt()  # SIGTERM (timeout, job schedulers) takes Ctrl-C's path
+    _signal_ready()
     args: Any = None
     try:
         args = build_parser().parse_args(argv)

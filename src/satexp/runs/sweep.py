@@ -503,9 +503,10 @@ def run_sweep(plan_: SweepPlan, runs_dir: Path, executor: str = "local", workers
                                {"format": "satexp-sweep-batch/1", "sweep_id": plan_.sweep_id,
                                 "rows": [_jsonable_row(r) for r in rows]})
                     reg.insert_rows(rows)
-                for r in rows:
-                    res.statuses[r["status"]] = res.statuses.get(r["status"], 0) + 1
-                res.done += len(rows)
+                    # counted with the rows, so an interrupt delivered at the end of this block counts this batch
+                    for r in rows:
+                        res.statuses[r["status"]] = res.statuses.get(r["status"], 0) + 1
+                    res.done += len(rows)
                 if progress:
                     progress(res.done, len(todo))
     except KeyboardInterrupt:
