@@ -96,13 +96,75 @@ class RunResult:
         return iter(self.cases)
 
 
+def _plain(v: Any, key: str) -> Any:
+    """An override value as plain Python: numpy scalars and arrays (np.float32, np.int64, np.ndarray) too.
+
+    Raises
+    ------
+    SatexpError
+        A value that is not a number, bool, string, or a (nested) list of them.
+    """
+    from .errors import SatexpError
+
+    if isinstance(v, (bool, np.bool_)):
+        return bool(v)
+    if isinstance(v, np.integer):
+        return int(v)
+    if isinstance(v, np.floating):
+        return float(v)
+    if isinstance(v, np.ndarray):
+        if v.dtype.kind not in "biuf":
+            raise SatexpError(f"overrides[{key!r}]: expected a numeric array, got dtype {v.dtype}")
+        return v.tolist()
+    if isinstance(v, (list, tuple)):
+        return [_plain(x, key) for x in v]
+    if isinstance(v, (int, float, str)):
+        return v
+    if isinstance(v, Mapping):
+        return {str(k): _plain(x, f"{key}.{k}") for k, x in v.items()}
+    raise SatexpError(f"overrides[{key!r}]: expected a number, bool, string or list, got {type(v).__name__}")
+
+
 def _overrides(overrides: Iterable[str] | Mapping[str, Any]) -> list[str]:
-    """``--set`` strings from ``["nn.S=10"]`` or ``{"nn.S": 10, "controller.Kv": [12.0]}``."""
+    """``--set`` strings from ``["nn.S=10"]`` or ``{"nn.S": 10, "controller.Kv": [12.0]}``.
+
+    Values go through :func:`_plain` (numpy scalars and arrays accepted); a non-finite float is written as
+    TOML's ``inf``/``nan`` so the spec's check names it.
+    """
+    from .errors import SatexpError
+
     if isinstance(overrides, Mapping):
-        return [f"{k}={json.dumps(v)}" for k, v in overrides.items()]
+        out = []
+        for k, v in overrides.items():
+            try:
+                text = json.dumps(_plain(v, str(k)), allow_nan=False)
+            except ValueError:  # inf or nan somewhere: let the spec layer say which key
+                text = str(_plain(v, str(k))).replace("'", '"')
+            out.append(f"{k}={text}")
+        return out
     if isinstance(overrides, str):
         return [overrides]
+    if not isinstance(overrides, Iterable):
+        raise SatexpError(f"overrides: expected a mapping or a list of 'KEY=VALUE' strings, "
+                          f"got {type(overrides).__name__}")
     return [str(o) for o in overrides]
+
+
+def _seed(seed: Any) -> int | str:
+    """A seed as the CLI's ``--seed`` takes it: a non-negative integer (numpy too) or ``"appendix"``.
+
+    Raises
+    ------
+    SatexpError
+        ``-1``, ``"abc"``, ``1.5``, ``True``: one line.
+    """
+    from .errors import SatexpError
+
+    if isinstance(seed, str) and seed == "appendix":
+        return seed
+    if isinstance(seed, (int, np.integer)) and not isinstance(seed, (bool, np.bool_)) and seed >= 0:
+        return int(seed)
+    raise SatexpError(f"seed={seed!r}: expected a non-negative integer or 'appendix'")
 
 
 def run(experiment: str, seed: int | str = 0, cases: list[str] | None = None,
@@ -142,7 +204,7 @@ def run(experiment: str, seed: int | str = 0, cases: list[str] | None = None,
     from . import runs
     from .experiments import load_experiment
 
-    req = runs.make_request(load_experiment(experiment), seed=seed, engine=engine, cases=cases,
+    req = runs.make_request(load_experiment(experiment), seed=_seed(seed), engine=engine, cases=cases,
                             sets=_overrides(overrides))
     if runs_dir is None and not record:
         from .runs.limits import check_run
@@ -165,7 +227,8 @@ def run(experiment: str, seed: int | str = 0, cases: list[str] | None = None,
     return res
 
 
-def simulate(params: Params, weights: Weights | int | str = 0, engine: str = "c") -> SimResult:
+def simulate(params: Params, weights: Weights | int | str = 0, engine: str = "c", *,
+             seed: int | str | None = None) -> SimResult:
     """Simulate one closed loop over its horizon (the engine call of every run).
 
     Parameters
@@ -177,6 +240,8 @@ def simulate(params: Params, weights: Weights | int | str = 0, engine: str = "c"
         The first-layer weights, or the seed to draw them from
         (:func:`satexp.core.weights.weights_for`).
     engine : {"c", "python"}
+    seed : int or "appendix", optional
+        The seed, by name (``simulate(p, seed=0)``, as in the README); not together with ``weights``.
 
     Returns
     -------
@@ -186,6 +251,16 @@ def simulate(params: Params, weights: Weights | int | str = 0, engine: str = "c"
     """
     from .engines import simulate as _simulate
 
+    from .errors import SatexpError
+
+    if not isinstance(params, Params):
+        raise SatexpError(f"simulate: expected a satexp Params, got {type(params).__name__}")
+    if seed is not None:
+        if isinstance(weights, Weights) or weights != 0:
+            raise SatexpError("simulate: give the weights or a seed, not both")
+        weights = seed
+    if engine not in ("c", "python"):
+        raise SatexpError(f"engine={engine!r}: expected 'c' or 'python'")
     params.validate()
-    w = weights if isinstance(weights, Weights) else weights_for(params, weights)
+    w = weights if isinstance(weights, Weights) else weights_for(params, _seed(weights))
     return _simulate(params, w, engine=engine)

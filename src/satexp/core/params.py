@@ -32,6 +32,7 @@ a plant; the experiment specs override them.
 from __future__ import annotations
 
 import dataclasses
+import functools
 import math
 import os
 from dataclasses import dataclass, field
@@ -588,6 +589,9 @@ def check_params(p: Params) -> Errors:
         Every violation; ``paths`` are the Params keys involved, most specific
         first.  Empty when ``p`` is valid.
     """
+    bad = leaf_errors(p)
+    if bad:  # a wrong type (S="5", dt=None, n_hidden=True, Kv=["20"]) or a non-finite number: nothing else fits
+        return bad[:1]
     if p.plant not in PLANT_TYPES:
         return [(["plant"], f"plant must be one of {', '.join(PLANTS)}, got {p.plant!r}")]
     law = p.controller.validate("controller", p.plant, p.nj)
@@ -620,6 +624,74 @@ def check_params(p: Params) -> Errors:
                          f"not {p.plant!r}"))
     if not errs:
         errs += size_errors(p)
+    return errs
+
+
+# ------------------------------------------------------------ leaf types
+@functools.lru_cache(maxsize=None)
+def _leaf_hints(cls: type) -> tuple[tuple[str, Any], ...]:
+    import typing
+
+    hints = typing.get_type_hints(cls)
+    return tuple((f.name, hints[f.name]) for f in dataclasses.fields(cls))
+
+
+def _leaf_error(v: Any, tp: Any, key: str) -> str | None:
+    """Why ``v`` is not a ``tp`` (the rules of a spec, satexp.experiments.spec.coerce), or None.
+
+    float: a real number (numpy scalars too), not a bool, finite; int: an integer, not a bool;
+    list/tuple: element-wise (tuples of their length).
+    """
+    import numbers
+    import typing
+
+    origin = typing.get_origin(tp)
+    if tp is float:
+        if isinstance(v, bool) or not isinstance(v, numbers.Real):
+            return f"{key} must be a number, got {type(v).__name__} {v!r}"
+        if not math.isfinite(v):
+            return f"{key} must be a finite number, got {v!r}"
+        return None
+    if tp is int:
+        if isinstance(v, bool) or not isinstance(v, numbers.Integral):
+            return f"{key} must be an integer, got {type(v).__name__} {v!r}"
+        return None
+    if tp is bool:
+        return None if isinstance(v, bool) else f"{key} must be true or false, got {type(v).__name__} {v!r}"
+    if tp is str:
+        return None if isinstance(v, str) else f"{key} must be a string, got {type(v).__name__} {v!r}"
+    if origin in (list, tuple):
+        args = typing.get_args(tp)
+        if not isinstance(v, (list, tuple)):
+            return f"{key} must be a list, got {type(v).__name__} {v!r}"
+        if origin is tuple and len(v) != len(args):
+            return f"{key} must have {len(args)} entries, got {len(v)}"
+        for i, x in enumerate(v):
+            why = _leaf_error(x, args[0] if origin is list else args[i], f"{key}[{i}]")
+            if why:
+                return why
+    return None
+
+
+def leaf_errors(p: Any, prefix: str = "") -> Errors:
+    """Every field of ``p`` (and its nested tables) against its annotation: types and finite numbers.
+
+    So a :class:`Params` built in code meets the same rules as a spec (``S = "5"``, ``dt = None``,
+    ``n_hidden = True``, ``Kv = ["20"]`` and ``S = inf`` are refused with the key), on either engine alike.
+    """
+    errs: Errors = []
+    for name, tp in _leaf_hints(type(p)):
+        v = getattr(p, name)
+        key = f"{prefix}{name}"
+        if dataclasses.is_dataclass(tp):
+            if not isinstance(v, tp):
+                errs.append(([key], f"{key} must be a {tp.__name__} table, got {type(v).__name__}"))
+            else:
+                errs += leaf_errors(v, key + ".")
+            continue
+        why = _leaf_error(v, tp, key)
+        if why:
+            errs.append(([why.split(" ", 1)[0]], why))  # the element's key (Kv[0]) where a list entry is wrong
     return errs
 
 

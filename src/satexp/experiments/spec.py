@@ -509,6 +509,9 @@ def load_spec(path: Path | str) -> ExperimentSpec:
         raise SpecError(where, "", "no such file") from None
     except tomllib.TOMLDecodeError as e:
         raise SpecError(where, "", f"invalid TOML: {e}") from None
+    except RecursionError:
+        raise SpecError(where, "", "invalid TOML: arrays or tables nested too deeply "
+                        "(a parameter is a number, a list of numbers, or a table)") from None
     allowed = ["experiment", "params", "case", "figure"]
     for k in raw:
         if k not in allowed:
@@ -592,6 +595,8 @@ def parse_value(text: str) -> Any:
     """
     try:
         return tomllib.loads(f"v = {text}")["v"]
+    except RecursionError:
+        raise ValueError("arrays nested too deeply (a value is a number, a list of numbers, or a word)") from None
     except tomllib.TOMLDecodeError as e:
         word = text.strip()
         if word and all(ch.isalnum() or ch in "_-" for ch in word):

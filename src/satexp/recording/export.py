@@ -19,6 +19,7 @@ from __future__ import annotations
 import csv
 import io
 import json
+import zipfile
 from pathlib import Path
 from typing import Any
 
@@ -48,10 +49,10 @@ def _load(run_dir: Path) -> dict[str, dict[str, np.ndarray]]:
                 if not name:
                     raise ExportError(f"{path}: key {k!r} is not <case>/<signal>")
                 out.setdefault(case, {})[name] = z[k]
-    except (OSError, ValueError) as exc:
+    except (OSError, ValueError, EOFError, zipfile.BadZipFile) as exc:  # empty, truncated, not a zip
         if isinstance(exc, ExportError):
             raise
-        raise ExportError(f"{path}: unreadable ({exc})") from None
+        raise ExportError(f"{path}: unreadable ({type(exc).__name__}: {exc or 'empty file'})") from None
     for case, d in out.items():
         if "t" not in d:
             raise ExportError(f"{path}: case {case!r} has no time column {case}/t")
@@ -59,12 +60,28 @@ def _load(run_dir: Path) -> dict[str, dict[str, np.ndarray]]:
 
 
 def _catalogues(run_dir: Path) -> dict[str, list[SignalInfo]]:
-    """Each case's catalogue from ``spec.json`` (empty if absent or unreadable)."""
-    try:
-        spec = json.loads((run_dir / SPEC_FILE).read_text(encoding="utf-8"))
-        return {c: catalogue(from_dict(v["params"])) for c, v in spec.get("cases", {}).items()}
-    except (OSError, ValueError, KeyError, TypeError):
+    """Each case's catalogue from ``spec.json`` (empty if absent).
+
+    Raises
+    ------
+    ExportError
+        A ``spec.json`` that is there but not a run spec (not JSON, a list, cases without params).
+    """
+    path = run_dir / SPEC_FILE
+    if not path.is_file():
         return {}
+    try:
+        spec = json.loads(path.read_text(encoding="utf-8"))
+    except (OSError, ValueError) as e:
+        raise ExportError(f"{path}: unreadable ({type(e).__name__}: {e})") from None
+    cases = spec.get("cases") if isinstance(spec, dict) else None
+    if not isinstance(cases, dict):
+        raise ExportError(f"{path}: expected a JSON object with a 'cases' object, got "
+                          f"{type(spec).__name__ if not isinstance(spec, dict) else 'no cases'}")
+    try:
+        return {c: catalogue(from_dict(v["params"])) for c, v in cases.items()}
+    except (KeyError, TypeError, ValueError, AttributeError) as e:
+        raise ExportError(f"{path}: cases: expected {{case: {{params: {{...}}}}}} ({type(e).__name__}: {e})") from None
 
 
 def columns_of(case_signals: dict[str, np.ndarray], infos: list[SignalInfo] | None = None) -> list[tuple[str, np.ndarray, dict[str, str]]]:
