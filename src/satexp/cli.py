@@ -41,6 +41,13 @@ class _Parser(argparse.ArgumentParser):
         raise SatexpError(f"{message} (see `{self.prog} --help`)")
 
 
+def _q(v: Any) -> str:
+    """A path or id shell-quoted for a hint the user pastes (a runs dir named ``$(touch x)`` stays inert)."""
+    import shlex
+
+    return shlex.quote(str(v))
+
+
 def _fmt(v: Any) -> str:
     if v is None:
         return "-"
@@ -191,7 +198,11 @@ def cmd_run(args: argparse.Namespace) -> int:
     import os
 
     recorder = None
-    if not args.no_record and not (args.spawn or args.connect) and os.environ.get("SATEXP_RECORDER") != "inline":
+    mode = os.environ.get("SATEXP_RECORDER", "").strip()
+    if mode not in ("", "fork", "inline"):
+        raise SatexpError(f"$SATEXP_RECORDER={mode!r}: expected 'fork' (a recorder process, the default) or 'inline' "
+                          "(record in this process)")
+    if not args.no_record and not (args.spawn or args.connect) and mode != "inline":
         # rerun is imported in a forked recorder while this process simulates (docs/recording.md)
         from .runs.recorder import start
 
@@ -653,7 +664,7 @@ def cmd_registry(args: argparse.Namespace) -> int:
         rep = repair.check(runs_dir)
         if rep.damaged:
             print(f"registry {runs_dir / 'registry.sqlite'}: DAMAGED -- {rep.damaged}")
-            print(f"  run `satexp registry rebuild --runs-dir {runs_dir}` to rebuild it from the "
+            print(f"  run `satexp registry rebuild --runs-dir {_q(runs_dir)}` to rebuild it from the "
                   f"{rep.n_folders} run folders")
             return EXIT_FAILED
         for line in rep.problems:
@@ -755,8 +766,8 @@ def cmd_sweep(args: argparse.Namespace) -> int:
                         argv=["satexp", *args.argv], progress=bar)
     except KeyboardInterrupt:
         bar.close()
-        print(f"sweep {pl.sweep_id}: INTERRUPTED; resume with `satexp sweep --resume {pl.sweep_id} "
-              f"--runs-dir {runs_dir}`")
+        print(f"sweep {pl.sweep_id}: INTERRUPTED; resume with `satexp sweep --resume {_q(pl.sweep_id)} "
+              f"--runs-dir {_q(runs_dir)}`")
         return EXIT_INTERRUPTED
     finally:
         bar.close()
@@ -766,7 +777,7 @@ def cmd_sweep(args: argparse.Namespace) -> int:
           f"{res.wall_s:.2f} s ({rate:.1f} runs/s)")
     if res.rrd:
         print(f"  summary recording {res.rrd}")
-    print(f"  report: satexp sweep-report {pl.sweep_id} --runs-dir {runs_dir}")
+    print(f"  report: satexp sweep-report {_q(pl.sweep_id)} --runs-dir {_q(runs_dir)}")
     return EXIT_OK if not res.statuses.get("failed") and not res.statuses.get("diverged") else EXIT_FAILED
 
 

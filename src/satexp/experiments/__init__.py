@@ -33,7 +33,12 @@ def experiment_dirs() -> list[Path]:
     """
     dirs: list[Path] = []
     env = os.environ.get(ENV_EXPERIMENTS, "")
-    dirs += [Path(d) for d in env.split(os.pathsep) if d]
+    dirs += [Path(d) for d in env.split(os.pathsep) if d.strip()]
+    for d in dirs:
+        if not d.is_dir():
+            why = "is a file" if d.exists() else "no such directory"
+            raise SatexpError(f"${ENV_EXPERIMENTS}: {str(d)!r}: {why} (expected directories of <name>.toml specs, "
+                              f"separated by {os.pathsep!r})")
     dirs.append(SPECS_DIR)
     seen: list[Path] = []
     for d in dirs:

@@ -26,6 +26,7 @@ from __future__ import annotations
 import dataclasses
 import math
 import os
+import re
 import tomllib
 import types
 import typing
@@ -482,6 +483,10 @@ def display_path(path: Path) -> str:
     return rel if not rel.startswith("..") else str(path)
 
 
+CASE_NAME = re.compile(r"[A-Za-z][A-Za-z0-9_-]{0,63}")
+"""A case name: an identifier (``-`` allowed, as in ``pend-sat_nn``); no path separators, dots or spaces."""
+
+
 def load_spec(path: Path | str) -> ExperimentSpec:
     """Parse and validate one experiment spec.
 
@@ -535,6 +540,9 @@ def load_spec(path: Path | str) -> ExperimentSpec:
     cases: dict[str, CaseSpec] = {}
     for cname, ct in rcases.items():
         key = f"case.{cname}"
+        if not CASE_NAME.fullmatch(cname):
+            raise SpecError(where, key, f"bad case name {cname!r}: expected a letter, then letters, digits, '_' "
+                            "or '-' (at most 64; the name goes into run ids, file names and signal keys)")
         if not isinstance(ct, dict):
             raise SpecError(where, key, f"expected a table [case.{cname}], got {_describe(ct)}")
         t = check_table(ct, CaseTable, where, key, skip=("params",))

@@ -16,6 +16,7 @@ from __future__ import annotations
 import json
 import math
 import re
+import shlex
 import sqlite3
 import time
 from collections.abc import Iterator
@@ -209,7 +210,7 @@ class Registry:
         self.path = self.runs_dir / FILENAME
 
     def _rebuild_hint(self) -> str:
-        return f"run `satexp registry rebuild --runs-dir {self.runs_dir}`"
+        return f"run `satexp registry rebuild --runs-dir {shlex.quote(str(self.runs_dir))}`"
 
     def has_run_folders(self) -> bool:
         """Whether the runs directory holds run or sweep folders."""

@@ -130,6 +130,14 @@ def write_csv(path: Path, rows: list[Stat]) -> None:
     atomic_write(path, lambda f: _write_all(f, data))
 
 
+def _warn_trace(f: Path, why: str) -> None:
+    """One line for a corrupt trace file: its runs are left out of the envelope (their metrics are kept)."""
+    import sys
+
+    print(f"satexp: warning: {f}: unreadable e1 trace ({why}); those runs are left out of the e1 envelope "
+          f"(delete the file to silence this)", file=sys.stderr)
+
+
 def envelope(runs_dir: Path, sweep_id: str) -> dict[str, tuple[np.ndarray, np.ndarray]]:
     """Min, median and max of e1 against time over the seeds, per ``g<grid>-<case>``.
 
@@ -146,15 +154,20 @@ def envelope(runs_dir: Path, sweep_id: str) -> dict[str, tuple[np.ndarray, np.nd
         try:
             with np.load(f, allow_pickle=False) as z:
                 arrs = {k: z[k] for k in z.files}
-        except (OSError, ValueError, zipfile.BadZipFile):
+        except (OSError, ValueError, EOFError, zipfile.BadZipFile) as e:  # empty, truncated, garbage
+            _warn_trace(f, f"{type(e).__name__}: {e or 'empty file'}")
             continue
         for k in arrs:
             rid, _, what = k.rpartition("/")
             mm = _RUN_ID.search(rid)
             if what != "e1" or mm is None:
                 continue
+            t = arrs.get(f"{rid}/t")
+            if t is None or t.ndim != 1 or arrs[k].shape != t.shape or t.dtype.kind != "f":
+                _warn_trace(f, f"{k}: not an e1 trace with its times")
+                continue
             g, seed, case = mm.group(1), int(mm.group(2)), mm.group(3)
-            traces.setdefault(f"g{g}-{case}", {})[seed] = (arrs[f"{rid}/t"], arrs[k])
+            traces.setdefault(f"g{g}-{case}", {})[seed] = (t, arrs[k])
     out = {}
     for key, by_seed in traces.items():
         longest = max(by_seed.values(), key=lambda te: te[0].size)[0]

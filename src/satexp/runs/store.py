@@ -10,6 +10,7 @@ read a stored run back.
 from __future__ import annotations
 
 import os
+import shlex
 import time
 import zipfile
 from pathlib import Path
@@ -247,7 +248,7 @@ def find_run(runs_dir: Path, ref: str) -> Path:
     if len(hits) > 1:
         raise RunNotFound(f"run {ref!r} is ambiguous in {runs_dir}: {', '.join(h.name for h in hits[:5])}"
                           + (", ..." if len(hits) > 5 else ""))
-    raise RunNotFound(f"no run {ref!r} in {runs_dir} (see `satexp runs --runs-dir {runs_dir}`)")
+    raise RunNotFound(f"no run {ref!r} in {runs_dir} (see `satexp runs --runs-dir {shlex.quote(str(runs_dir))}`)")
 
 
 def read_json(path: Path) -> dict[str, Any]:
