@@ -508,30 +508,74 @@ def test_run_connect_streams_to_a_viewer_and_writes_the_file(tmp_path):
     _assert_stream_matches_file(tmp_path / "received.rrd", rrd_file)
 
 
-def test_run_spawn_starts_or_reuses_the_viewer_and_streams(tmp_path, monkeypatch):
+def _listeners(port: int) -> list[str]:
+    """Local addresses listening on ``port`` (from /proc/net/tcp and tcp6: no psutil, no ss)."""
+    out = []
+    for f, width in (("/proc/net/tcp", 8), ("/proc/net/tcp6", 32)):
+        try:
+            lines = Path(f).read_text().splitlines()[1:]
+        except OSError:
+            continue
+        for line in lines:
+            cols = line.split()
+            addr, p = cols[1].split(":")
+            if int(p, 16) == port and cols[3] == "0A":  # LISTEN
+                out.append(addr)
+    return out
+
+
+def test_run_spawn_starts_a_real_viewer_on_loopback_and_streams(tmp_path, monkeypatch):
+    """``--spawn`` starts the viewer binary of rerun-sdk itself (no monkeypatched rr.spawn can hide a viewer that
+    never starts): a process listening on 127.0.0.1 only, which received every scalar of the run's .rrd (read
+    back from it with ``rerun URL --save``), and which a second ``--spawn`` reuses.  Without a display (this
+    machine, CI) it is Rerun's gRPC server with the web viewer, also on 127.0.0.1."""
+    import time
+
     import satexp.recording.record as record_mod
     from satexp import cli
 
     _engine_or_skip()
     port = _free_port()
-    spawned: list[int] = []
-    fakes: list[_FakeViewer] = []
-
-    def fake_spawn(*, port: int, connect: bool, **_: object) -> None:
-        assert connect is False  # the recording stream itself gets the sinks
-        spawned.append(port)
-        fakes.append(_FakeViewer(port, tmp_path / "received.rrd"))
-
-    monkeypatch.setattr(record_mod, "VIEWER_PORT", port)
-    monkeypatch.setattr(record_mod.rr, "spawn", fake_spawn)
+    monkeypatch.setenv("SATEXP_VIEWER_PORT", str(port))
+    n0 = len(record_mod.SPAWNED)
     try:
         rc = cli.main(["run", "pendulum", "--set", "t_final=1", "--spawn", "--runs-dir", str(tmp_path / "runs")])
+        assert rc == 0
+        assert len(record_mod.SPAWNED) == n0 + 1
+        viewer = record_mod.SPAWNED[-1]
+        assert viewer.poll() is None, "the viewer is not running"
+        assert Path(f"/proc/{viewer.pid}/exe").resolve().name == "rerun"
+        addrs = _listeners(port)
+        assert addrs and set(addrs) == {"0100007F"}, addrs  # 127.0.0.1, and nothing else
+        # what the viewer holds: ask it with a second rerun process (on loopback, a free port)
+        got = tmp_path / "received.rrd"
+        saver = subprocess.Popen([record_mod.viewer_binary(), record_mod.grpc_url(port), "--save", str(got),
+                                  "--bind", "127.0.0.1", "--port", str(_free_port())],
+                                 stdout=subprocess.DEVNULL, stderr=subprocess.DEVNULL,
+                                 env={**os.environ, "RERUN_ANALYTICS": "off"})
+        (rrd_file,) = (tmp_path / "runs").glob("*/*.rrd")
+        try:
+            t0 = time.monotonic()
+            while time.monotonic() - t0 < 30:
+                time.sleep(0.5)
+                try:
+                    if got.is_file() and set(read_rrd(rrd_file).entities) <= set(_received(got)):
+                        break
+                except Exception:  # noqa: BLE001 - a partial stream mid-write
+                    pass
+        finally:
+            saver.terminate()
+            saver.wait(10)
+        _assert_stream_matches_file(got, rrd_file)
+        # a second --spawn finds the viewer listening and reuses it
+        assert cli.main(["run", "pendulum", "--set", "t_final=0.5", "--spawn", "--runs-dir",
+                         str(tmp_path / "runs2")]) == 0
+        assert len(record_mod.SPAWNED) == n0 + 1 and viewer.poll() is None
     finally:
-        for f in fakes:
-            f.stop()
-    assert rc == 0 and spawned == [port]
-    (rrd_file,) = (tmp_path / "runs").glob("*/*.rrd")
-    _assert_stream_matches_file(tmp_path / "received.rrd", rrd_file)
+        for v in record_mod.SPAWNED[n0:]:
+            v.terminate()
+            v.wait(10)
+        del record_mod.SPAWNED[n0:]
 
 
 def test_connect_to_nothing_is_a_one_line_error(tmp_path, capsys):

@@ -632,8 +632,10 @@ def cmd_view(args: argparse.Namespace) -> int:
 
     try:
         view(rrd, web=args.web)
-    except ValueError as e:  # RecordingError
-        raise SatexpError(str(e)) from None
+    except ValueError as e:  # RecordingError: no display, no viewer, the viewer failed -- not a usage error
+        err = SatexpError(str(e))
+        err.exit_code = EXIT_FAILED
+        raise err from None
     return EXIT_OK
 
 

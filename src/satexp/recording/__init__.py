@@ -20,7 +20,7 @@ from typing import Any
 _FROM_RECORD = (
     "APPLICATION_ID", "CHUNK_ROWS", "RecordingError", "RunRecorder", "layout_entry",
     "record_run", "summary_markdown", "time_ns", "view", "viewer_command", "live", "spawn_viewer",
-    "check_url", "grpc_url", "record_comparison",
+    "check_url", "grpc_url", "record_comparison", "has_display", "SPAWNED",
 )
 
 __all__ = list(_FROM_RECORD)

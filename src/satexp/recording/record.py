@@ -771,13 +771,65 @@ def live(urls: Sequence[str]) -> Iterator[list[str]]:
         _LIVE_URLS[:] = saved
 
 
+def viewer_binary() -> str:
+    """The viewer executable rerun-sdk ships (``rerun_cli/rerun``), else ``rerun`` on the PATH.
+
+    The binary itself, not the Python wrapper script: the process started is the viewer (its PID is the one that
+    listens, and the one to stop).
+    """
+    try:
+        import rerun_cli  # type: ignore[import-untyped]
+
+        exe = Path(rerun_cli.__file__).with_name("rerun")
+        if exe.is_file() and os.access(exe, os.X_OK):
+            return str(exe)
+    except ImportError:  # pragma: no cover - rerun-sdk without its CLI wheel
+        pass
+    found = shutil.which("rerun")
+    if not found:
+        raise RecordingError("the rerun viewer is not installed (pip install rerun-sdk==0.41.0)")
+    return found
+
+
+def has_display() -> bool:
+    """Whether a native viewer window can open (on Linux: ``$DISPLAY`` or a Wayland display is set)."""
+    if not sys.platform.startswith("linux"):
+        return True
+    return any(os.environ.get(k) for k in ("DISPLAY", "WAYLAND_DISPLAY", "WAYLAND_SOCKET"))
+
+
+SPAWNED: list[subprocess.Popen[bytes]] = []
+"""The viewer processes :func:`spawn_viewer` started (they outlive satexp, as ``rr.spawn``'s do)."""
+
+_ANSI = re.compile(r"\x1b\[[0-9;]*m")
+
+
+def _last_line(log: Any) -> str:
+    """The last meaningful line of a viewer's captured output, without colour codes."""
+    log.seek(0)
+    lines = [_ANSI.sub("", x).strip() for x in log.read().decode("utf-8", "replace").splitlines()]
+    lines = [x for x in lines if x and not x.startswith(("Troubleshooting", "Report bugs", "stack backtrace"))]
+    return lines[-1][:300] if lines else "no output"
+
+
+def _free_local_port() -> int:
+    with socket.socket() as s:
+        s.bind(("127.0.0.1", 0))
+        return int(s.getsockname()[1])
+
+
 def spawn_viewer(port: int | None = None) -> str:
-    """Start the native Rerun viewer listening on ``port`` (or reuse the one already there).
+    """Start a Rerun viewer listening on 127.0.0.1:``port`` (or reuse the one already there).
+
+    The viewer binary of rerun-sdk is started as its own process (detached: it outlives this one), bound to
+    127.0.0.1, with its output captured (no Rust logs on the terminal).  With a display it is the native
+    viewer; on a machine without one (no ``$DISPLAY``/Wayland) it is Rerun's gRPC server with the web viewer
+    (``--serve-web``), also on 127.0.0.1, and its address is printed.
 
     Parameters
     ----------
     port : int, optional
-        Default :data:`VIEWER_PORT`.
+        Default ``$SATEXP_VIEWER_PORT``, else :data:`VIEWER_PORT`.
 
     Returns
     -------
@@ -787,22 +839,50 @@ def spawn_viewer(port: int | None = None) -> str:
     Raises
     ------
     RecordingError
-        The viewer cannot be started.
+        The viewer cannot be started (one line: its last message).
     """
-    port = VIEWER_PORT if port is None else port
-    try:
-        rr.spawn(port=port, connect=False, hide_welcome_screen=True)
-    except (OSError, RuntimeError) as exc:
-        raise RecordingError(f"cannot start the Rerun viewer: {exc}") from None
-    url = grpc_url(port)
-    for _ in range(50):  # it takes a moment to listen
-        try:
-            return check_url(url, timeout=0.2)
-        except RecordingError:
-            import time
+    import tempfile
+    import time
 
+    if port is None:
+        env_port = os.environ.get("SATEXP_VIEWER_PORT", "").strip()
+        if env_port and not (env_port.isdigit() and 0 < int(env_port) < 65536):
+            raise RecordingError(f"$SATEXP_VIEWER_PORT={env_port!r}: expected a port number 1..65535")
+        port = int(env_port) if env_port else VIEWER_PORT
+    url = grpc_url(port)
+    try:
+        return check_url(url, timeout=0.2)  # one is there already: reuse it
+    except RecordingError:
+        pass
+    cmd = [viewer_binary(), "--port", str(port), "--bind", "127.0.0.1", "--hide-welcome-screen"]
+    web = None
+    if not has_display():
+        web = _free_local_port()
+        cmd += ["--serve-web", "--web-viewer-port", str(web)]
+    env = dict(os.environ, RERUN_ANALYTICS="off")
+    log = tempfile.TemporaryFile()
+    try:
+        proc = subprocess.Popen(cmd, stdin=subprocess.DEVNULL, stdout=log, stderr=log, env=env,
+                                start_new_session=True)
+    except OSError as exc:
+        raise RecordingError(f"cannot start the Rerun viewer ({' '.join(cmd[:1])}): {exc.strerror or exc}") from None
+    SPAWNED.append(proc)
+    for _ in range(100):  # it takes a moment to listen
+        if proc.poll() is not None:
+            raise RecordingError(f"the Rerun viewer exited at start (status {proc.returncode}: {_last_line(log)}); "
+                                 "use --connect URL, or `satexp view RUN --web` afterwards")
+        try:
+            check_url(url, timeout=0.2)
+            break
+        except RecordingError:
             time.sleep(0.1)
-    raise RecordingError(f"the Rerun viewer did not start listening on port {port}")
+    else:
+        raise RecordingError(f"the Rerun viewer did not start listening on port {port} ({_last_line(log)})")
+    if web is not None:
+        q = urllib.parse.quote(url, safe="")
+        print(f"no display: the Rerun web viewer is at http://127.0.0.1:{web}/?url={q} (pid {proc.pid})",
+              file=sys.stderr)
+    return url
 
 
 # ---------------------------------------------------------------- viewer
@@ -845,17 +925,25 @@ def view(path: Path, web: bool = False) -> None:
     RecordingError
         If the file does not exist or the viewer cannot be started.
     """
+    import tempfile
+
     path = Path(path)
     if not path.is_file():
         raise RecordingError(f"no recording at {path}")
+    if not web and not has_display():
+        raise RecordingError(f"no display for the native viewer ($DISPLAY and $WAYLAND_DISPLAY are unset): "
+                             f"use --web (serves the web viewer on 127.0.0.1), or --save FILE and open {path.name} "
+                             "where there is a display")
     cmd = viewer_command(path, web=web)
     env = dict(os.environ)
     env.setdefault("RERUN_ANALYTICS", "off")
-    try:
-        subprocess.run(cmd, check=True, env=env)
-    except FileNotFoundError:
-        raise RecordingError("the rerun viewer is not installed (pip install rerun-sdk==0.41.0)") from None
-    except subprocess.CalledProcessError as exc:
-        raise RecordingError(f"the rerun viewer exited with status {exc.returncode}") from None
-    except KeyboardInterrupt:
-        pass
+    with tempfile.TemporaryFile() as log:
+        try:  # the native viewer's Rust logs go to a file; its last line is the message if it fails
+            subprocess.run(cmd, check=True, env=env, stdout=None if web else log, stderr=None if web else log)
+        except FileNotFoundError:
+            raise RecordingError("the rerun viewer is not installed (pip install rerun-sdk==0.41.0)") from None
+        except subprocess.CalledProcessError as exc:
+            raise RecordingError(f"the rerun viewer exited with status {exc.returncode}"
+                                 + ("" if web else f" ({_last_line(log)}); try --web or --save FILE")) from None
+        except KeyboardInterrupt:
+            pass
