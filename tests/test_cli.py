@@ -36,10 +36,20 @@ def one_line_error(capsys: pytest.CaptureFixture[str], *words: str) -> str:
 def test_list_shows_experiments_cases_and_figures(capsys: pytest.CaptureFixture[str]) -> None:
     assert cli.main(["list"]) == 0
     out = capsys.readouterr().out
-    for name in ("pendulum", "twolink", "flexible_sine", "flexible_accel"):
+    for name in ("pendulum", "twolink", "flexible_sine", "flexible_accel", "open_loop", "nn_appendix"):
         assert name in out
-    for fig in ("3.4", "4.7", "6.8", "6.16", "open_loop", "nn_appendix"):
+    # compact: a line per experiment, never the 240-line, 190-column table of every case and figure
+    lines = out.splitlines()
+    assert len(lines) <= 20 and max(len(x) for x in lines) <= 120, out
+    assert cli.main(["list", "-v"]) == 0
+    out = capsys.readouterr().out
+    for fig in ("3.4", "4.7", "6.8", "6.16", "open_loop", "nn_appendix", "step_modified_tracking"):
         assert fig in out
+    assert cli.main(["list", "flexible_accel"]) == 0
+    out = capsys.readouterr().out
+    assert "6.16" in out and "pendulum" not in out
+    assert cli.main(["list", "nope"]) == 2
+    assert capsys.readouterr().err.count("\n") == 1
 
 
 @pytest.mark.parametrize("command", COMMANDS)

@@ -122,9 +122,24 @@ class _Progress:
 
 
 # ---------------------------------------------------------------- commands
+def _case_summary(names: list[str], width: int = 60) -> str:
+    """``pd, nn`` -- or, for many cases, their groups: ``36: pend_* (9), step_* (9), ...``."""
+    flat = ", ".join(names)
+    if len(flat) <= width:
+        return flat
+    import re as _re
+
+    groups: dict[str, int] = {}
+    for n in names:
+        m = _re.match(r"[^_-]+[_-]", n)
+        key = (m.group(0) + "*") if m else n
+        groups[key] = groups.get(key, 0) + 1
+    return f"{len(names)}: " + ", ".join(f"{g} ({k})" if k > 1 else g for g, k in groups.items())
+
+
 def cmd_list(args: argparse.Namespace) -> int:
-    """``satexp list``: experiments, their cases and the figures they reproduce."""
-    from .experiments import find_experiments
+    """``satexp list [EXP] [-v]``: the experiments, one line each; their cases and figures with EXP or -v."""
+    from .experiments import experiment_path, find_experiments
     from .experiments.spec import load_spec
 
     found = find_experiments()
@@ -133,19 +148,37 @@ def cmd_list(args: argparse.Namespace) -> int:
         return EXIT_OK
     from rich.table import Table
 
-    t = Table(title="satexp experiments", show_lines=True)
-    for col in ("experiment", "section", "cases", "figures"):
-        t.add_column(col, overflow="fold")
+    if getattr(args, "experiment", None):
+        found = {args.experiment: experiment_path(args.experiment)}
+    detailed = bool(getattr(args, "experiment", None) or getattr(args, "verbose", False))
+    if not detailed:
+        t = Table(title="satexp experiments", caption="`satexp list EXP`: its cases and figures; `-v`: all")
+        for col in ("experiment", "section", "cases", "figures"):
+            t.add_column(col, overflow="fold", justify="right" if col == "figures" else "left")
+        for name, path in found.items():
+            try:
+                s = _guard_spec(path, load_spec)
+            except SatexpError as e:
+                t.add_row(_e(name), "-", f"[red]invalid spec[/red]: {_e(str(e)[:60])}", "-")
+                continue
+            t.add_row(f"[bold]{_e(name)}[/bold]", _e(s.meta.section.split(",")[0][:24]),
+                      _e(_case_summary(list(s.cases))), str(len(s.figures)))
+        _console().print(t)
+        return EXIT_OK
     for name, path in found.items():
         try:
             s = _guard_spec(path, load_spec)
         except SatexpError as e:
-            t.add_row(_e(name), "-", f"[red]invalid spec[/red]: {_e(str(e))}", "")
+            print(f"{name}: invalid spec: {e}")
             continue
-        cases = "\n".join(f"[bold]{_e(c)}[/bold]: {_e(cs.description)}" for c, cs in s.cases.items())
-        figs = "\n".join(_e(f"{f.id} ({', '.join(f.cases)})") for f in s.figures)
-        t.add_row(f"[bold]{_e(name)}[/bold]\n{_e(s.meta.title)}", _e(s.meta.section), cases, figs)
-    _console().print(t)
+        t = Table(title=f"{name}: {s.meta.title} ({s.meta.section})", show_lines=False)
+        t.add_column("case", no_wrap=True)
+        t.add_column("description", overflow="fold")
+        for c, cs in s.cases.items():
+            t.add_row(f"[bold]{_e(c)}[/bold]", _e(cs.description))
+        _console().print(t)
+        for f in s.figures:
+            _console().print(_e(f"  figure {f.id}: {f.title} ({', '.join(f.cases)})"))
     return EXIT_OK
 
 
@@ -525,7 +558,11 @@ def _compare_rank(args: argparse.Namespace) -> int:
     cases = {c: cd.get("metrics", {}) for c, cd in read_json(d / METRICS_FILE).get("cases", {}).items()}
     keys = [k for k in RANK_KEYS if any(k in m for m in cases.values())]
     if args.by not in keys:
-        raise SatexpError(f"--by {args.by}: not a metric of run {d.name} (has: {', '.join(keys)})")
+        why = {"overshoot": "overshoot is defined on a setpoint step only (e.g. `satexp run antiwindup`, its step_* "
+                            "cases)",
+               "u_i_max": "u_i_max is the PID integrator's peak (the PID cases of `satexp run antiwindup`)"}.get(
+            args.by, f"rank keys: {', '.join(RANK_KEYS)}")
+        raise SatexpError(f"--by {args.by}: not a metric of run {d.name}, which has {', '.join(keys)}; {why}")
     con = _console()
     for group, items in rank_cases(cases, args.by).items():
         t = Table(title=_e(f"{d.name}: {group}, ranked by {args.by} (smaller is better)"))
@@ -830,7 +867,18 @@ def cmd_claims(args: argparse.Namespace) -> int:
 
     from .experiments import claims
 
-    doc = Path(args.doc)
+    if args.doc is None:
+        doc = _checkout_fidelity()
+        if doc is None:  # an installed satexp, away from its checkout: the table only
+            if args.check:
+                raise SatexpError("--check: no docs/fidelity.md next to this satexp (an installed package); "
+                                  "give the file with --doc FILE")
+            print(claims.render(args.seeds))
+            print("(no docs/fidelity.md next to this satexp: the table is printed; write it into a file with "
+                  "--doc FILE)", file=sys.stderr)
+            return EXIT_OK
+    else:
+        doc = Path(args.doc)
     if args.check:
         want = claims.render(args.seeds)
         if claims.current(doc) != want:
@@ -857,6 +905,24 @@ def _workers_arg(text: str) -> int:
     return n
 
 
+def _checkout_fidelity() -> Path | None:
+    """docs/fidelity.md of the checkout this satexp runs from (src/satexp/ -> ../../docs), or None (installed)."""
+    here = Path(__file__).resolve().parent
+    doc = here.parents[1] / "docs" / "fidelity.md"
+    return doc if (here.parent.name == "src" and doc.is_file()) else None
+
+
+def _seeds_count(text: str) -> int:
+    """``claims --seeds N``: N >= 1 (no seeds would be a table of NaNs)."""
+    try:
+        n = int(text)
+    except ValueError:
+        raise argparse.ArgumentTypeError(f"expected a number of seeds >= 1, got {text!r}") from None
+    if not 1 <= n <= 100_000:
+        raise argparse.ArgumentTypeError(f"expected a number of seeds 1..100000, got {text!r}")
+    return n
+
+
 def build_parser() -> argparse.ArgumentParser:
     """The argparse parser of ``satexp`` (one sub-parser per command, each with an example)."""
     fmt = argparse.RawDescriptionHelpFormatter
@@ -868,7 +934,10 @@ def build_parser() -> argparse.ArgumentParser:
     sub = top.add_subparsers(dest="command", metavar="COMMAND", parser_class=_Parser)
 
     p = sub.add_parser("list", help="experiments, their cases and the figures they reproduce", formatter_class=fmt,
-                       epilog="example:\n  satexp list")
+                       epilog="examples:\n  satexp list              # one line per experiment\n"
+                              "  satexp list antiwindup   # its cases and figures\n  satexp list -v           # all of them")
+    p.add_argument("experiment", nargs="?", help="show this experiment's cases and figures")
+    p.add_argument("-v", "--verbose", action="store_true", help="every experiment's cases and figures")
     p.set_defaults(func=cmd_list)
 
     p = sub.add_parser("run", help="run an experiment (every case; one run per seed)", formatter_class=fmt,
@@ -962,9 +1031,10 @@ def build_parser() -> argparse.ArgumentParser:
                        epilog="examples:\n  satexp claims flexible            # Sec. 6.6 'more than five times', "
                               "20 seeds\n  satexp claims flexible --check    # exit 1 if the table in the doc is stale")
     p.add_argument("claim", choices=("flexible",), help="flexible: Sec. 6.6, PD vs NN on both flexible plants")
-    p.add_argument("--seeds", type=int, default=20, metavar="N", help="seeds 0..N-1 (default 20)")
-    p.add_argument("--doc", default="docs/fidelity.md", metavar="FILE",
-                   help="Markdown file to write the table into, between its markers (default docs/fidelity.md)")
+    p.add_argument("--seeds", type=_seeds_count, default=20, metavar="N", help="seeds 0..N-1 (default 20)")
+    p.add_argument("--doc", default=None, metavar="FILE",
+                   help="Markdown file to write the table into, between its markers (default: docs/fidelity.md "
+                        "of the checkout satexp runs from; an installed satexp prints the table)")
     p.add_argument("--check", action="store_true", help="only check that the table in FILE is current")
     p.set_defaults(func=cmd_claims)
 
