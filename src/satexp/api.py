@@ -176,8 +176,8 @@ def run(experiment: str, seed: int | str = 0, cases: list[str] | None = None,
     ----------
     experiment : str
         A name from ``satexp list`` (a spec file ``<name>.toml``).
-    seed : int or "appendix"
-        Seed of the first-layer weights (``"appendix"``: Appendix A's ``srand(10000)``).
+    seed : int or "appendix" or None
+        Seed of the first-layer weights (``"appendix"``: Appendix A's ``srand(10000)``; None: the spec's).
     cases : list of str, optional
         Only these cases; default every case of the spec.
     overrides : iterable of str, or mapping
@@ -204,7 +204,8 @@ def run(experiment: str, seed: int | str = 0, cases: list[str] | None = None,
     from . import runs
     from .experiments import load_experiment
 
-    req = runs.make_request(load_experiment(experiment), seed=_seed(seed), engine=engine, cases=cases,
+    req = runs.make_request(load_experiment(experiment), seed=None if seed is None else _seed(seed), engine=engine,
+                            cases=cases,
                             sets=_overrides(overrides))
     if runs_dir is None and not record:
         from .runs.limits import check_run
