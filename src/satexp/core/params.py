@@ -673,6 +673,40 @@ def _leaf_error(v: Any, tp: Any, key: str) -> str | None:
     return None
 
 
+@functools.lru_cache(maxsize=None)
+def _leaf_plan(cls: type) -> tuple[tuple[str, str, Any], ...]:
+    """Per field: (name, kind, type) with kind "f" (float), "i" (int), "lf" (list of float), "dc" (a table) or
+    "?" (anything else: the general check)."""
+    import typing
+
+    out = []
+    for name, tp in _leaf_hints(cls):
+        if tp is float:
+            kind = "f"
+        elif tp is int:
+            kind = "i"
+        elif typing.get_origin(tp) is list and typing.get_args(tp) == (float,):
+            kind = "lf"
+        elif dataclasses.is_dataclass(tp):
+            kind = "dc"
+        else:
+            kind = "?"
+        out.append((name, kind, tp))
+    return tuple(out)
+
+
+def _fast_ok(v: Any, kind: str) -> bool:
+    """The common valid cases, cheaply (plain finite floats, plain ints, lists of them); False: check fully."""
+    isfinite = math.isfinite
+    if kind == "f":
+        return type(v) is float and isfinite(v)
+    if kind == "i":
+        return type(v) is int
+    if kind == "lf":
+        return type(v) is list and all(type(x) is float and isfinite(x) for x in v)
+    return False
+
+
 def leaf_errors(p: Any, prefix: str = "") -> Errors:
     """Every field of ``p`` (and its nested tables) against its annotation: types and finite numbers.
 
@@ -680,8 +714,10 @@ def leaf_errors(p: Any, prefix: str = "") -> Errors:
     ``n_hidden = True``, ``Kv = ["20"]`` and ``S = inf`` are refused with the key), on either engine alike.
     """
     errs: Errors = []
-    for name, tp in _leaf_hints(type(p)):
+    for name, kind, tp in _leaf_plan(type(p)):
         v = getattr(p, name)
+        if kind != "dc" and _fast_ok(v, kind):
+            continue
         key = f"{prefix}{name}"
         if dataclasses.is_dataclass(tp):
             if not isinstance(v, tp):

@@ -131,7 +131,28 @@ def feasibility(p: Params, tau_needed: np.ndarray) -> dict[str, float]:
     return out
 
 
-def case_metrics(p: Params, res: SimResult) -> dict[str, float]:
+def metric_labels(p: Params) -> dict[str, tuple[str, ...]]:
+    """The column labels :func:`case_metrics` names its metrics by (one catalogue per Params; a sweep builds it once)."""
+    return {s.name: s.labels for s in catalogue(p) if s.name in ("e", "tau", "u", "qf")}
+
+
+def _col_rms_max(cols: np.ndarray) -> tuple[list[float], list[float]]:
+    """Per column: RMS and max |.| (NaN when empty), all columns in one pass.
+
+    Each column is reduced as a contiguous row of the transposed copy, which numpy sums pairwise exactly as
+    it sums the 1-D column (:func:`rms`, :func:`max_abs`): the same bits, with a few calls instead of a few per
+    column.
+    """
+    k = cols.shape[1]
+    if cols.shape[0] == 0:
+        return [math.nan] * k, [math.nan] * k
+    rows = np.ascontiguousarray(cols.T, dtype=np.float64)
+    r = np.sqrt(np.mean(rows * rows, axis=1))
+    mx = np.max(np.abs(rows), axis=1)
+    return [float(x) for x in r], [float(x) for x in mx]
+
+
+def case_metrics(p: Params, res: SimResult, labels: dict[str, tuple[str, ...]] | None = None) -> dict[str, float]:
     """Every metric of one case.
 
     Parameters
@@ -140,13 +161,16 @@ def case_metrics(p: Params, res: SimResult) -> dict[str, float]:
         The case (limits, plant).
     res : SimResult
         Its signals (possibly partial, on divergence).
+    labels : dict, optional
+        :func:`metric_labels` of ``p``, when the caller computes many runs of one Params (a sweep).
 
     Returns
     -------
     dict of str to float
         NaN where a metric is undefined (no samples).
     """
-    labels = {s.name: s.labels for s in catalogue(p)}
+    if labels is None:
+        labels = metric_labels(p)
     sig = res.signals
     t = np.asarray(res.t, dtype=np.float64)
     n = t.shape[0]
@@ -154,12 +178,13 @@ def case_metrics(p: Params, res: SimResult) -> dict[str, float]:
     late = t >= (t[-1] / 2.0) if n else np.zeros(0, dtype=bool)
 
     e = _cols(sig["e"])
+    e_rms, e_max = _col_rms_max(e)
+    l_rms, l_max = _col_rms_max(e[late])
     for j, lab in enumerate(labels["e"]):
-        col = e[:, j]
-        m[f"{lab}_rms"] = rms(col)
-        m[f"{lab}_max"] = max_abs(col)
-        m[f"{lab}_rms_half2"] = rms(col[late])
-        m[f"{lab}_max_half2"] = max_abs(col[late])
+        m[f"{lab}_rms"] = e_rms[j]
+        m[f"{lab}_max"] = e_max[j]
+        m[f"{lab}_rms_half2"] = l_rms[j]
+        m[f"{lab}_max_half2"] = l_max[j]
 
     tau = _cols(sig["tau"])
     u = _cols(sig["u"])
@@ -195,10 +220,10 @@ def case_metrics(p: Params, res: SimResult) -> dict[str, float]:
     m["W_norm_max"] = float(np.max(wn)) if n else math.nan
 
     if p.nfast:  # the flexible link, reduced model or coupled arm
-        qf = _cols(sig["qf"])
+        q_rms, q_max = _col_rms_max(_cols(sig["qf"]))
         for j, lab in enumerate(labels["qf"]):
-            m[f"{lab}_rms"] = rms(qf[:, j])
-            m[f"{lab}_max"] = max_abs(qf[:, j])
+            m[f"{lab}_rms"] = q_rms[j]
+            m[f"{lab}_max"] = q_max[j]
         tf = np.asarray(sig["tau_F"], dtype=np.float64).reshape(-1)
         m["tau_F_sat_frac"] = float(np.mean(at_limit(tf, p.actuator))) if n else math.nan
         wf = np.asarray(sig["nnf_wnorm"], dtype=np.float64).reshape(-1)

@@ -23,6 +23,7 @@ for the rest), so nothing is listed twice.  Every mistake raises a
 
 from __future__ import annotations
 
+import copy
 import dataclasses
 import math
 import os
@@ -150,6 +151,8 @@ class ExperimentSpec:
     params: dict[str, Any]
     cases: dict[str, CaseSpec]
     figures: list[Figure]
+    _plain: dict[str, Params] = dataclasses.field(default_factory=dict, repr=False, compare=False)
+    """Each case resolved without overrides (by :func:`load_spec`'s check): resolved once, copied out."""
 
     @property
     def name(self) -> str:
@@ -191,8 +194,12 @@ class ExperimentSpec:
                 raise SpecError(o.origin or "--set", f"case.{o.case}",
                                 f"unknown case {o.case!r} of experiment {self.name!r} "
                                 f"(cases: {', '.join(self.cases)})")
+        if not overrides and all(c in self._plain for c in names):  # done once already: copies of it
+            return {c: copy.deepcopy(self._plain[c]) for c in names}
         out = {c: self._resolve_case(c, overrides) for c in names}
         self._check_figures(out)
+        if not overrides:
+            self._plain.update((c, copy.deepcopy(p)) for c, p in out.items())
         return out
 
     # ------------------------------------------------------------ internals
@@ -233,6 +240,7 @@ class ExperimentSpec:
         return p
 
     def _check_figures(self, resolved: dict[str, Params]) -> None:
+        cats: dict[str, dict[str, Any]] = {}
         for i, fig in enumerate(self.figures):
             key = f"figure[{i}]"
             for c in fig.cases:
@@ -242,7 +250,9 @@ class ExperimentSpec:
             for c in fig.cases:
                 if c not in resolved:
                     continue
-                cat = {s.name: s for s in catalogue(resolved[c])}
+                if c not in cats:  # one catalogue per case, not per figure
+                    cats[c] = {s.name: s for s in catalogue(resolved[c])}
+                cat = cats[c]
                 for s in fig.signals:
                     if s not in cat:
                         raise SpecError(self.where, f"{key}.signals",

@@ -86,7 +86,7 @@ def fsync_dir(d: Path) -> None:
         os.close(fd)
 
 
-def atomic_write(path: Path, write: Callable[[io.BufferedWriter], None]) -> None:
+def atomic_write(path: Path, write: Callable[[io.BufferedWriter], None], sync_dir: bool = True) -> None:
     """Write ``path`` durably: temporary name, fsync, rename, fsync the directory.
 
     Parameters
@@ -94,6 +94,9 @@ def atomic_write(path: Path, write: Callable[[io.BufferedWriter], None]) -> None
     path : Path
     write : callable
         ``write(f)`` writes the content to the binary file ``f``.
+    sync_dir : bool
+        Fsync the directory after the rename (default).  False: the caller writes several files into one
+        directory and fsyncs it once after the last (:func:`fsync_dir`), before anything points at them.
 
     Raises
     ------
@@ -108,7 +111,8 @@ def atomic_write(path: Path, write: Callable[[io.BufferedWriter], None]) -> None
             f.flush()
             os.fsync(f.fileno())
         os.replace(tmp, path)
-        fsync_dir(path.parent)
+        if sync_dir:
+            fsync_dir(path.parent)
     except OSError as e:
         _unlink_quiet(tmp)
         raise os_error(path, e, "writing") from None
@@ -128,15 +132,15 @@ def _write_all(f: Any, data: bytes) -> None:
     f.write(data)
 
 
-def write_json(path: Path, doc: Any) -> None:
-    """:func:`atomic_write` of a JSON document (NaN/inf are refused)."""
-    data = (json.dumps(doc, indent=2, allow_nan=False) + "\n").encode("utf-8")
-    atomic_write(path, lambda f: _write_all(f, data))
+def write_json(path: Path, doc: Any, indent: int | None = 2, sync_dir: bool = True) -> None:
+    """:func:`atomic_write` of a JSON document (NaN/inf are refused); ``indent=None``: compact, C-encoded."""
+    data = (json.dumps(doc, indent=indent, allow_nan=False) + "\n").encode("utf-8")
+    atomic_write(path, lambda f: _write_all(f, data), sync_dir=sync_dir)
 
 
-def write_npz(path: Path, arrays: dict[str, np.ndarray]) -> None:
+def write_npz(path: Path, arrays: dict[str, np.ndarray], sync_dir: bool = True) -> None:
     """:func:`atomic_write` of an ``.npz`` archive (uncompressed)."""
-    atomic_write(path, lambda f: np.savez(f, **arrays))  # type: ignore[arg-type]
+    atomic_write(path, lambda f: np.savez(f, **arrays), sync_dir=sync_dir)  # type: ignore[arg-type]
 
 
 def read_json_file(path: Path, missing_ok: bool = True) -> dict[str, Any]:

@@ -24,7 +24,7 @@ from ..errors import RunNotFound, SatexpError
 from ..experiments.metrics import jsonable
 from . import envinfo
 from .compute import RunOutput
-from .durable import StorageError, os_error, read_json_file, write_json, write_npz
+from .durable import StorageError, fsync_dir, os_error, read_json_file, write_json, write_npz
 from .request import RunRequest
 
 ENV_RUNS_DIR = "SATEXP_RUNS_DIR"
@@ -89,8 +89,8 @@ def metrics_doc(run_id: str, req: RunRequest, out: RunOutput) -> dict[str, Any]:
     }
 
 
-def _write_json(path: Path, doc: Any) -> None:
-    write_json(path, doc)
+def _write_json(path: Path, doc: Any, sync_dir: bool = True) -> None:
+    write_json(path, doc, sync_dir=sync_dir)
 
 
 def summary_markdown(run_id: str, req: RunRequest, out: RunOutput) -> str:
@@ -162,7 +162,8 @@ def store(run_dir: Path, run_id: str, req: RunRequest, out: RunOutput, started: 
     spec = req.spec_dict()
     spec["run_id"] = run_id
     spec.update(extra_spec or {})
-    _write_json(run_dir / SPEC_FILE, spec)
+    # every file fsynced, the folder once after the last of them (one directory fsync instead of five)
+    _write_json(run_dir / SPEC_FILE, spec, sync_dir=False)
     warrs: dict[str, np.ndarray] = {"seed": np.array(str(req.seed))}
     sarrs: dict[str, np.ndarray] = {}
     for c, o in out.cases.items():
@@ -173,11 +174,12 @@ def store(run_dir: Path, run_id: str, req: RunRequest, out: RunOutput, started: 
         sarrs[f"{c}/t"] = o.result.t
         for k, a in o.result.signals.items():
             sarrs[f"{c}/{k}"] = a
-    write_npz(run_dir / WEIGHTS_FILE, cast(dict[str, Any], warrs))
-    write_npz(run_dir / SIGNALS_FILE, cast(dict[str, Any], sarrs))
+    write_npz(run_dir / WEIGHTS_FILE, cast(dict[str, Any], warrs), sync_dir=False)
+    write_npz(run_dir / SIGNALS_FILE, cast(dict[str, Any], sarrs), sync_dir=False)
     doc = metrics_doc(run_id, req, out)
-    _write_json(run_dir / METRICS_FILE, doc)
-    _write_json(run_dir / ENV_FILE, envinfo.collect(started, None, out.status, argv))
+    _write_json(run_dir / METRICS_FILE, doc, sync_dir=False)
+    _write_json(run_dir / ENV_FILE, envinfo.collect(started, None, out.status, argv), sync_dir=False)
+    fsync_dir(run_dir)  # the five renames are durable before the caller commits the registry row
     if record and out.cases:
         if submitted:
             from .recorder import RecorderGone

@@ -235,19 +235,29 @@ def run_batch(items: list[tuple[str, int, str, Params, str]], record: str) -> li
         ``weights`` and final weights.
     """
     from ..experiments.metrics import case_metrics, jsonable
-    from .compute import simulate_case
 
     out = []
+    # Per distinct Params of the batch (one per grid point and case; pickling keeps them shared): validation,
+    # reference rows and metric labels are computed once, not once per seed.
+    invariants: dict[int, tuple[Params, Any, dict[str, tuple[str, ...]]] | SatexpError] = {}
     for run_id, seed, case, p, engine in items:
         t0 = time.perf_counter()
         r: dict[str, Any] = {"run_id": run_id, "host": HOST, "pid": os.getpid(), "started": envinfo.now_iso()}
+        inv = invariants.get(id(p))
+        if inv is None:
+            try:
+                inv = invariants[id(p)] = _invariants(p)
+            except SatexpError as e:
+                inv = invariants[id(p)] = e
         try:
-            w, res = simulate_case(p, seed, engine)
+            if isinstance(inv, SatexpError):
+                raise inv
+            w, res = _simulate_with(p, seed, engine, inv[1])
         except SatexpError as e:
             r.update(status="failed", message=str(e), metrics={}, wall_s=time.perf_counter() - t0)
             out.append(r)
             continue
-        m = jsonable(case_metrics(p, res))
+        m = jsonable(case_metrics(p, res, labels=inv[2]))
         r.update(status="ok" if res.status == "ok" else "diverged", message=res.message, metrics=m,
                  wall_s=time.perf_counter() - t0)
         if record == "summary":
@@ -261,6 +271,35 @@ def run_batch(items: list[tuple[str, int, str, Params, str]], record: str) -> li
             r["weights"] = w
         out.append(r)
     return out
+
+
+def _invariants(p: Params) -> tuple[Params, Any, dict[str, tuple[str, ...]]]:
+    """What every seed of one Params shares: validated once, its reference rows, its metric labels."""
+    from ..core.trajectory import reference_rows
+    from ..experiments.metrics import metric_labels
+
+    p.validate()
+    return p, reference_rows(p), metric_labels(p)
+
+
+def _simulate_with(p: Params, seed: int, engine: str, ref: Any) -> tuple[Any, Any]:
+    """:func:`satexp.runs.compute.simulate_case` with the reference rows given (``p`` already validated).
+
+    The same weights and the same engine call (``CoreSim(p, w).run(ref)``) as
+    :func:`satexp.engines.simulate`, so the same bits.
+    """
+    from ..core.weights import weights_for
+    from .compute import simulate_case
+
+    if engine != "c":
+        return simulate_case(p, seed, engine)
+    from ..engines import CoreError, CoreSim
+
+    w = weights_for(p, seed)
+    try:
+        return w, CoreSim(p, w).run(ref)
+    except CoreError as e:
+        raise SatexpError(f"engine 'c' rejected the parameters: {e}") from None
 
 
 # ---------------------------------------------------------------- executors
@@ -501,7 +540,7 @@ def run_sweep(plan_: SweepPlan, runs_dir: Path, executor: str = "local", workers
                     n_batch_files += 1
                     write_json(sdir / BATCH_DIR / f"{n_batch_files:05d}-{os.getpid()}.json",
                                {"format": "satexp-sweep-batch/1", "sweep_id": plan_.sweep_id,
-                                "rows": [_jsonable_row(r) for r in rows]})
+                                "rows": [_jsonable_row(r) for r in rows]}, indent=None)  # compact: C encoder
                     reg.insert_rows(rows)
                     # counted with the rows, so an interrupt delivered at the end of this block counts this batch
                     for r in rows:
