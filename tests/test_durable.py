@@ -220,8 +220,14 @@ def test_full_disk_is_one_line_and_the_row_failed(small_tmpfs: Path) -> None:
     # the whole runs dir (registry included) lives on a 1 MiB tmpfs; the signals (several MiB) do not fit.
     # The temporary file is removed on ENOSPC, so the registry (small) can still record the failure.
     runs_dir = small_tmpfs / "runs"
-    r = satexp_run("run", "flexible_sine", "--case", "nn", "--no-record", "--set", f"{T}=6",
-                   "--runs-dir", str(runs_dir))
+    args = ("run", "flexible_sine", "--case", "nn", "--no-record", "--set", f"{T}=6", "--runs-dir", str(runs_dir))
+    r = satexp_run(*args)  # the estimate is above the free space: refused before anything is written
+    assert r.returncode == 2, r
+    assert_one_line(r.stderr, "would write about", "free", "SATEXP_MAX_DISK=")
+    assert not runs_dir.exists() or not rows(runs_dir)
+    # past the check (a file system that reports its free space wrongly), the real ENOSPC is one line too
+    r = subprocess.run([sys.executable, "-m", "satexp.cli", *args], env={**env_with_src(), "SATEXP_MAX_DISK": "off"},
+                       capture_output=True, text=True, timeout=300)
     assert r.returncode == 1, r
     assert_one_line(r.stderr, "ENOSPC", "signals.npz")
     (row,) = rows(runs_dir)

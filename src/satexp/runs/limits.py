@@ -15,7 +15,7 @@ Two budgets:
   (``$SATEXP_MAX_BYTES``, default 4 GiB);
 * **disk**: what the request writes in all (every seed's run folder and
   recording, or a sweep's registry rows, batch files and traces), against the
-  free space of the runs directory's file system.
+  free space of the runs directory's file system (or ``$SATEXP_MAX_DISK``).
 
 :func:`check_run` and :func:`check_sweep` raise one :class:`SatexpError` line
 with the estimate and the override; :func:`disk_note` is the line a large
@@ -44,6 +44,7 @@ CASE_FILES_BYTES = 40_000  # per case: ~45 npy+zip headers (~250 B each), its sp
 RUN_FILES_BYTES = 24_000  # per run folder: env.json, the spec's TOML source in spec.json, weights.npz headers
 SUMMARY_POINTS = 400  # e1 samples per run with --record summary (satexp.runs.sweep.SUMMARY_POINTS)
 RRD_FACTOR = 1.5  # a .rrd holds every signal column again, plus chunk headers (docs/recording.md)
+ENV_MAX_DISK = "SATEXP_MAX_DISK"
 DISK_NOTE_RUNS = 10  # a request of this many runs or more prints its disk estimate first
 DISK_NOTE_BYTES = 1 << 30
 
@@ -108,11 +109,34 @@ def _check(est: Estimate, runs_dir: Path | None, origin: str) -> None:
         raise SatexpError(
             f"{origin}: {est.what} needs about {human(est.memory)} of memory, above the limit of {human(lim)}; "
             f"make it smaller, or raise the limit with {ENV_MAX_BYTES}={_env_size(est.memory)}")
-    free = _free(runs_dir)
+    if runs_dir is None:
+        return
+    free, what = disk_limit(runs_dir)
     if free is not None and est.disk > free:
         raise SatexpError(
-            f"{origin}: {est.what} would write about {human(est.disk)}, but {runs_dir} has {human(free)} free; "
-            f"make it smaller or choose another --runs-dir")
+            f"{origin}: {est.what} would write about {human(est.disk)}, but {what} {human(free)}; make it smaller, "
+            f"choose another --runs-dir, or set {ENV_MAX_DISK}={_env_size(est.disk)} (or off) if the file system "
+            "reports its free space wrongly")
+
+
+def disk_limit(runs_dir: Path) -> tuple[int | None, str]:
+    """The disk budget: ``$SATEXP_MAX_DISK`` (a size; ``off``: none), else the free space of ``runs_dir``.
+
+    Returns
+    -------
+    (bytes or None, what it is, for the message)
+    """
+    from ..core.params import parse_bytes
+
+    text = os.environ.get(ENV_MAX_DISK, "").strip()
+    if text.lower() in ("off", "none", "inf"):
+        return None, ""
+    if text:
+        try:
+            return parse_bytes(text), f"${ENV_MAX_DISK} is"
+        except ValueError:
+            raise SatexpError(f"${ENV_MAX_DISK}={text!r}: expected a size such as 50G, or off") from None
+    return _free(runs_dir), f"{runs_dir} has free"
 
 
 def estimate_run(cases: Iterable[Params], n_seeds: int, record: bool, stored: bool = True) -> Estimate:
@@ -200,7 +224,7 @@ def disk_note(est: Estimate, runs_dir: Path | None) -> str | None:
     """The line a large request prints before it starts (None for a small one)."""
     if est.runs < DISK_NOTE_RUNS and est.disk < DISK_NOTE_BYTES:
         return None
-    free = _free(runs_dir)
+    free = _free(runs_dir) if runs_dir is not None else None
     return (f"{est.what}: about {human(est.disk)} on disk"
             + (f" ({human(free)} free in {runs_dir})" if free is not None else "")
             + f", {human(est.memory)} of memory at the peak")
