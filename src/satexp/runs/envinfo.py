@@ -78,6 +78,32 @@ def packages() -> dict[str, str | None]:
     return out
 
 
+_PREFETCH: list[Any] = []
+
+
+def prefetch() -> None:
+    """Start gathering the slow parts of :func:`collect` (the compiler, package versions: a subprocess and
+    metadata scans, ~20-80 ms) on a background thread, so they overlap the computation; :func:`collect` waits
+    for it.  Once per process."""
+    import threading
+
+    if _PREFETCH:
+        return
+
+    def work() -> None:  # (git_info is needed at once, for the registry row: not here)
+        compiler()
+        packages()
+
+    t = threading.Thread(target=work, name="satexp-envinfo", daemon=True)
+    _PREFETCH.append(t)
+    t.start()
+
+
+def _wait_prefetch() -> None:
+    for t in _PREFETCH:
+        t.join()
+
+
 def core_version() -> str | None:
     """Version string of the built C core, if loaded."""
     mod = sys.modules.get("satexp.engines.cbinding")
@@ -109,6 +135,7 @@ def collect(started: str, finished: str | None = None, status: str = "running",
     """
     from .. import __version__
 
+    _wait_prefetch()  # (the cached values, computed once, on the prefetch thread when there is one)
     return {
         "satexp": __version__,
         "core": core_version(),

@@ -60,6 +60,7 @@ def run(req: RunRequest, runs_dir: Path, record: bool = True, argv: list[str] | 
     from .limits import check_run
 
     check_run(req.cases.values(), 1, record, runs_dir)  # before any row or folder (one line past the limits)
+    envinfo.prefetch()  # git / compiler / package versions, while the cases compute
     t0 = time.perf_counter()
     reg = Registry(runs_dir)
     reg.ensure()  # a damaged registry is reported before any run folder is created
