@@ -156,7 +156,7 @@ def estimate_run(cases: Iterable[Params], n_seeds: int, record: bool, stored: bo
     cases = list(cases)
     mem = sum(case_bytes(p) for p in cases)
     if record:
-        mem += max((case_bytes(p) for p in cases), default=0)  # the recorder's copy of the largest case
+        mem *= 2  # the recorder process receives every case of the run (satexp.runs.recorder)
     disk = n_seeds * (RUN_FILES_BYTES + sum(case_disk(p, record) for p in cases)) if stored else 0
     return Estimate(mem, disk, n_seeds, f"{n_seeds} run(s) x {len(cases)} case(s)")
 
