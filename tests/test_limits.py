@@ -28,43 +28,62 @@ def _env(**extra: str) -> dict[str, str]:
     return env
 
 
+_WRAP = """
+import atexit, os, runpy, sys
+def _hwm():
+    with open("/proc/self/status") as f:
+        v = next(x for x in f if x.startswith("VmHWM:"))
+    with open(os.environ["SATEXP_TEST_HWM"], "w") as f:
+        f.write(v.split()[1])
+atexit.register(_hwm)
+sys.argv = ["satexp", *sys.argv[1:]]
+runpy.run_module("satexp.cli", run_name="__main__")
+"""
+
+
 def _measured(args: list[str], env: dict[str, str] | None = None, timeout: float = 120) -> tuple[int, str, float, int]:
     """Run ``satexp ARGS`` in a subprocess; (exit code, stderr, wall seconds, peak RSS in bytes).
 
-    The peak is the larger of this child's own ``ru_maxrss`` (``os.wait4`` on its pid) and the ``VmHWM``
-    polled from ``/proc/PID/status`` while it runs.
+    The peak is the process's own ``VmHWM`` (``/proc/self/status``: the high-water mark of its address space,
+    which starts at exec), written by the process at exit (atexit) and also polled from ``/proc/PID/status``
+    while it runs.  Not ``ru_maxrss``: Linux carries the spawning process's high-water mark into it across
+    exec (a test process of 400 MB would read as a 400 MB child).
     """
+    import tempfile
     import threading
 
     t0 = time.perf_counter()
-    p = subprocess.Popen([sys.executable, "-m", "satexp.cli", *args], stdout=subprocess.DEVNULL,
-                         stderr=subprocess.PIPE, env=env or _env(), text=True)
-    hwm = [0]
+    with tempfile.TemporaryDirectory() as td:
+        hwm_file = Path(td) / "hwm"
+        p = subprocess.Popen([sys.executable, "-c", _WRAP, *args], stdout=subprocess.DEVNULL, stderr=subprocess.PIPE,
+                             env={**(env or _env()), "SATEXP_TEST_HWM": str(hwm_file)}, text=True)
+        hwm = [0]
 
-    def poll() -> None:
-        status = Path(f"/proc/{p.pid}/status")
-        while True:
-            try:
-                text = status.read_text()
-            except OSError:
-                return
-            for line in text.splitlines():
-                if line.startswith("VmHWM:"):
-                    hwm[0] = max(hwm[0], int(line.split()[1]) * 1024)
-            if "State:\tZ" in text or time.perf_counter() - t0 > timeout:
-                return
-            time.sleep(0.005)
+        def poll() -> None:
+            status = Path(f"/proc/{p.pid}/status")
+            while time.perf_counter() - t0 < timeout:
+                try:
+                    text = status.read_text()
+                except OSError:
+                    return
+                if "State:\tZ" in text:
+                    return
+                for line in text.splitlines():
+                    if line.startswith("VmHWM:"):
+                        hwm[0] = max(hwm[0], int(line.split()[1]) * 1024)
+                time.sleep(0.005)
 
-    th = threading.Thread(target=poll, daemon=True)
-    th.start()
-    killer = threading.Timer(timeout, p.kill)
-    killer.start()
-    err = p.stderr.read() if p.stderr else ""
-    _, status, ru = os.wait4(p.pid, 0)
-    killer.cancel()
-    p.returncode = os.waitstatus_to_exitcode(status)
-    th.join(1)
-    return p.returncode, err, time.perf_counter() - t0, max(hwm[0], ru.ru_maxrss * 1024)
+        th = threading.Thread(target=poll, daemon=True)
+        th.start()
+        try:
+            _, err = p.communicate(timeout=timeout)
+        except subprocess.TimeoutExpired:
+            p.kill()
+            _, err = p.communicate()
+        th.join(1)
+        assert hwm_file.is_file(), f"the child did not report its peak RSS: {err}"
+        own = int(hwm_file.read_text()) * 1024
+    return p.returncode, err, time.perf_counter() - t0, max(hwm[0], own)
 
 
 _wait4_rss = _measured
@@ -212,3 +231,13 @@ def _startup_slack() -> float:
     t0 = time.perf_counter()
     subprocess.run([sys.executable, "-m", "satexp.cli", "--version"], capture_output=True, env=_env(), timeout=60)
     return max(0.0, time.perf_counter() - t0 - 0.3)
+
+
+def test_the_rss_measurement_sees_a_real_allocation(tmp_path: Path) -> None:
+    """Positive control of :func:`_measured`: a run that does hold ~130 MB of signal columns reads above 100 MB
+    (so the < 200 MB of the refusals above is a measurement, not a blind spot)."""
+    rc, err, _, rss = _measured(["run", "flexible_sine", "--no-record", "--case", "nn", "--set", "t_final=200",
+                                 "--runs-dir", str(tmp_path)])
+    assert rc == 0, err
+    p = load_experiment("flexible_sine").resolve([_o("t_final=200")], cases=["nn"])["nn"]
+    assert rss > 0.8 * limits.case_bytes(p) > 100 << 20, (rss, limits.case_bytes(p))
