@@ -240,4 +240,4 @@ def test_the_rss_measurement_sees_a_real_allocation(tmp_path: Path) -> None:
                                  "--runs-dir", str(tmp_path)])
     assert rc == 0, err
     p = load_experiment("flexible_sine").resolve([_o("t_final=200")], cases=["nn"])["nn"]
-    assert rss > 0.8 * limits.case_bytes(p) > 100 << 20, (rss, limits.case_bytes(p))
+    assert rss > limits.case_bytes(p) > 100 << 20, (rss, limits.case_bytes(p))
