@@ -76,7 +76,7 @@ def sweep(n: int, workers: int) -> tuple[float, float]:
     from satexp.engines import CoreSim
     from satexp.runs.sweep import plan, run_sweep
 
-    pl = plan(experiments.load_experiment("flexible_sine"), range(n), ["nn"], [], [], "c")
+    pl = plan(experiments.load_experiment("flexible_sine"), list(range(n)), ["nn"], [], [], "c")
     p = pl.params[(0, "nn")]
     ref = reference_rows(p)
     c_time = 0.0
