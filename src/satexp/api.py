@@ -95,6 +95,72 @@ class RunResult:
         return iter(self.cases)
 
 
+def _plain(v: Any, key: str) -> Any:
+    """An override value as plain Python: numpy scalars and arrays (np.float32, np.int64, np.ndarray) too.
+
+    Raises
+    ------
+    SatexpError
+        A value that is not a number, bool, string, or a (nested) list of them.
+    """
+    from .errors import SatexpError
+
+    if isinstance(v, (bool, np.bool_)):
+        return bool(v)
+    if isinstance(v, np.integer):
+        return int(v)
+    if isinstance(v, np.floating):
+        return float(v)
+    if isinstance(v, np.ndarray):
+        if v.dtype.kind not in "biuf":
+            raise SatexpError(f"overrides[{key!r}]: expected a numeric array, got dtype {v.dtype}")
+        return v.tolist()
+    if isinstance(v, (list, tuple)):
+        return [_plain(x, key) for x in v]
+    if isinstance(v, (int, float, str)):
+        return v
+    if isinstance(v, Mapping):
+        return {str(k): _plain(x, f"{key}.{k}") for k, x in v.items()}
+    raise SatexpError(f"overrides[{key!r}]: expected a number, bool, string or list, got {type(v).__name__}")
+
+
+def _plain_overrides(overrides: Iterable[str] | Mapping[str, Any]) -> Iterable[str] | Mapping[str, Any]:
+    """The API's overrides with numpy values made plain (:func:`_plain`); ``--set`` strings unchanged.
+
+    Raises
+    ------
+    SatexpError
+        Neither a mapping nor an iterable of ``"KEY=VALUE"`` strings.
+    """
+    from .errors import SatexpError
+
+    if isinstance(overrides, Mapping):
+        return {k: _plain(v, str(k)) for k, v in overrides.items()}
+    if isinstance(overrides, str):
+        return [overrides]
+    if not isinstance(overrides, Iterable):
+        raise SatexpError(f"overrides: expected a mapping or a list of 'KEY=VALUE' strings, "
+                          f"got {type(overrides).__name__}")
+    return [str(o) for o in overrides]
+
+
+def _seed(seed: Any) -> int | str:
+    """A seed as the CLI's ``--seed`` takes it: a non-negative integer (numpy too) or ``"appendix"``.
+
+    Raises
+    ------
+    SatexpError
+        ``-1``, ``"abc"``, ``1.5``, ``True``: one line.
+    """
+    from .errors import SatexpError
+
+    if isinstance(seed, str) and seed == "appendix":
+        return seed
+    if isinstance(seed, (int, np.integer)) and not isinstance(seed, (bool, np.bool_)) and seed >= 0:
+        return int(seed)
+    raise SatexpError(f"seed={seed!r}: expected a non-negative integer or 'appendix'")
+
+
 def run(experiment: str, seed: int | str = 0, cases: list[str] | None = None,
         overrides: Iterable[str] | Mapping[str, Any] = (), engine: str = "c", record: bool = False,
         runs_dir: str | Path | None = None) -> RunResult:
@@ -104,8 +170,8 @@ def run(experiment: str, seed: int | str = 0, cases: list[str] | None = None,
     ----------
     experiment : str
         A name from ``satexp list`` (a spec file ``<name>.toml``).
-    seed : int or "appendix"
-        Seed of the first-layer weights (``"appendix"``: Appendix A's ``srand(10000)``).
+    seed : int or "appendix" or None
+        Seed of the first-layer weights (``"appendix"``: Appendix A's ``srand(10000)``; None: the spec's).
     cases : list of str, optional
         Only these cases; default every case of the spec.
     overrides : iterable of str, or mapping
@@ -134,9 +200,12 @@ def run(experiment: str, seed: int | str = 0, cases: list[str] | None = None,
 
     from .runs.plan import make_plan
 
-    req = make_plan(load_experiment(experiment), seeds=[seed], cases=cases, overrides=overrides,
-                    engine=engine).request()
+    req = make_plan(load_experiment(experiment), seeds=None if seed is None else [_seed(seed)], cases=cases,
+                    overrides=_plain_overrides(overrides), engine=engine).request()
     if runs_dir is None and not record:
+        from .runs.limits import check_run
+
+        check_run(req.cases.values(), 1, False, None, origin=f"satexp.run({experiment!r})")
         out = runs.compute(req)
         res = RunResult(req.experiment, req.seed, req.engine, out.status, out.message)
         for name, o in out.cases.items():
@@ -154,7 +223,8 @@ def run(experiment: str, seed: int | str = 0, cases: list[str] | None = None,
     return res
 
 
-def simulate(params: Params, weights: Weights | int | str = 0, engine: str = "c") -> SimResult:
+def simulate(params: Params, weights: Weights | int | str = 0, engine: str = "c", *,
+             seed: int | str | None = None) -> SimResult:
     """Simulate one closed loop over its horizon (the engine call of every run).
 
     Parameters
@@ -166,6 +236,8 @@ def simulate(params: Params, weights: Weights | int | str = 0, engine: str = "c"
         The first-layer weights, or the seed to draw them from
         (:func:`satexp.core.weights.weights_for`).
     engine : {"c", "python"}
+    seed : int or "appendix", optional
+        The seed, by name (``simulate(p, seed=0)``, as in the README); not together with ``weights``.
 
     Returns
     -------
@@ -175,6 +247,16 @@ def simulate(params: Params, weights: Weights | int | str = 0, engine: str = "c"
     """
     from .engines import simulate as _simulate
 
-    params.ensure_valid()  # a Params from a spec or run() is validated already
-    w = weights if isinstance(weights, Weights) else weights_for(params, weights)
+    from .errors import SatexpError
+
+    if not isinstance(params, Params):
+        raise SatexpError(f"simulate: expected a satexp Params, got {type(params).__name__}")
+    if seed is not None:
+        if isinstance(weights, Weights) or weights != 0:
+            raise SatexpError("simulate: give the weights or a seed, not both")
+        weights = seed
+    if engine not in ("c", "python"):
+        raise SatexpError(f"engine={engine!r}: expected 'c' or 'python'")
+    params.ensure_valid()  # a Params from a spec or run() is validated already; one built or edited in code is checked
+    w = weights if isinstance(weights, Weights) else weights_for(params, _seed(weights))
     return _simulate(params, w, engine=engine)

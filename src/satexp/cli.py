@@ -42,6 +42,13 @@ class _Parser(argparse.ArgumentParser):
         raise SatexpError(f"{message} (see `{self.prog} --help`)")
 
 
+def _q(v: Any) -> str:
+    """A path or id shell-quoted for a hint the user pastes (a runs dir named ``$(touch x)`` stays inert)."""
+    import shlex
+
+    return shlex.quote(str(v))
+
+
 def _fmt(v: Any) -> str:
     if v is None:
         return "-"
@@ -116,9 +123,24 @@ class _Progress:
 
 
 # ---------------------------------------------------------------- commands
+def _case_summary(names: list[str], width: int = 60) -> str:
+    """``pd, nn`` -- or, for many cases, their groups: ``36: pend_* (9), step_* (9), ...``."""
+    flat = ", ".join(names)
+    if len(flat) <= width:
+        return flat
+    import re as _re
+
+    groups: dict[str, int] = {}
+    for n in names:
+        m = _re.match(r"[^_-]+[_-]", n)
+        key = (m.group(0) + "*") if m else n
+        groups[key] = groups.get(key, 0) + 1
+    return f"{len(names)}: " + ", ".join(f"{g} ({k})" if k > 1 else g for g, k in groups.items())
+
+
 def cmd_list(args: argparse.Namespace) -> int:
-    """``satexp list``: experiments, their cases and the figures they reproduce."""
-    from .experiments import find_experiments
+    """``satexp list [EXP] [-v]``: the experiments, one line each; their cases and figures with EXP or -v."""
+    from .experiments import experiment_path, find_experiments
     from .experiments.spec import load_spec
 
     found = find_experiments()
@@ -127,19 +149,37 @@ def cmd_list(args: argparse.Namespace) -> int:
         return EXIT_OK
     from rich.table import Table
 
-    t = Table(title="satexp experiments", show_lines=True)
-    for col in ("experiment", "section", "cases", "figures"):
-        t.add_column(col, overflow="fold")
+    if getattr(args, "experiment", None):
+        found = {args.experiment: experiment_path(args.experiment)}
+    detailed = bool(getattr(args, "experiment", None) or getattr(args, "verbose", False))
+    if not detailed:
+        t = Table(title="satexp experiments", caption="`satexp list EXP`: its cases and figures; `-v`: all")
+        for col in ("experiment", "section", "cases", "figures"):
+            t.add_column(col, overflow="fold", justify="right" if col == "figures" else "left")
+        for name, path in found.items():
+            try:
+                s = _guard_spec(path, load_spec)
+            except SatexpError as e:
+                t.add_row(_e(name), "-", f"[red]invalid spec[/red]: {_e(str(e)[:60])}", "-")
+                continue
+            t.add_row(f"[bold]{_e(name)}[/bold]", _e(s.meta.section.split(",")[0][:24]),
+                      _e(_case_summary(list(s.cases))), str(len(s.figures)))
+        _console().print(t)
+        return EXIT_OK
     for name, path in found.items():
         try:
             s = _guard_spec(path, load_spec)
         except SatexpError as e:
-            t.add_row(_e(name), "-", f"[red]invalid spec[/red]: {_e(str(e))}", "")
+            print(f"{name}: invalid spec: {e}")
             continue
-        cases = "\n".join(f"[bold]{_e(c)}[/bold]: {_e(cs.description)}" for c, cs in s.cases.items())
-        figs = "\n".join(_e(f"{f.id} ({', '.join(f.cases)})") for f in s.figures)
-        t.add_row(f"[bold]{_e(name)}[/bold]\n{_e(s.meta.title)}", _e(s.meta.section), cases, figs)
-    _console().print(t)
+        t = Table(title=f"{name}: {s.meta.title} ({s.meta.section})", show_lines=False)
+        t.add_column("case", no_wrap=True)
+        t.add_column("description", overflow="fold")
+        for c, cs in s.cases.items():
+            t.add_row(f"[bold]{_e(c)}[/bold]", _e(cs.description))
+        _console().print(t)
+        for f in s.figures:
+            _console().print(_e(f"  figure {f.id}: {f.title} ({', '.join(f.cases)})"))
     return EXIT_OK
 
 
@@ -192,7 +232,11 @@ def cmd_run(args: argparse.Namespace) -> int:
     import os
 
     recorder = None
-    if not args.no_record and not (args.spawn or args.connect) and os.environ.get("SATEXP_RECORDER") != "inline":
+    mode = os.environ.get("SATEXP_RECORDER", "").strip()
+    if mode not in ("", "fork", "inline"):
+        raise SatexpError(f"$SATEXP_RECORDER={mode!r}: expected 'fork' (a recorder process, the default) or 'inline' "
+                          "(record in this process)")
+    if not args.no_record and not (args.spawn or args.connect) and mode != "inline":
         # rerun is imported in a forked recorder while this process simulates (docs/recording.md)
         from .runs.recorder import start
 
@@ -214,7 +258,7 @@ def _run(args: argparse.Namespace, recorder: Any) -> int:
     if getattr(args, "overrides", None):
         args.set = read_overrides_files(args.overrides) + list(args.set or [])
     if args.seeds is not None:
-        seeds: list[int | str] = list(runs.parse_seed_range(args.seeds))
+        seeds: Sequence[int | str] = runs.parse_seed_range(args.seeds)  # a range: nothing per seed is built
     elif args.seed is not None:
         seeds = [runs.parse_seed(args.seed)]
     else:
@@ -223,6 +267,11 @@ def _run(args: argparse.Namespace, recorder: Any) -> int:
     requests = plan.requests()
     req0 = next(requests)
     runs_dir = Path(args.runs_dir)
+    from .runs.limits import check_run, disk_note
+
+    note = disk_note(check_run(req0.cases.values(), len(seeds), not args.no_record, runs_dir), runs_dir)
+    if note:
+        print(note, file=sys.stderr)
     urls = _live_urls(args)
     stream: contextlib.AbstractContextManager[Any] = contextlib.nullcontext()
     if urls:
@@ -522,7 +571,11 @@ def _compare_rank(args: argparse.Namespace) -> int:
     cases = {c: cd.get("metrics", {}) for c, cd in read_json(d / METRICS_FILE).get("cases", {}).items()}
     keys = [k for k in RANK_KEYS if any(k in m for m in cases.values())]
     if args.by not in keys:
-        raise SatexpError(f"--by {args.by}: not a metric of run {d.name} (has: {', '.join(keys)})")
+        why = {"overshoot": "overshoot is defined on a setpoint step only (e.g. `satexp run antiwindup`, its step_* "
+                            "cases)",
+               "u_i_max": "u_i_max is the PID integrator's peak (the PID cases of `satexp run antiwindup`)"}.get(
+            args.by, f"rank keys: {', '.join(RANK_KEYS)}")
+        raise SatexpError(f"--by {args.by}: not a metric of run {d.name}, which has {', '.join(keys)}; {why}")
     con = _console()
     for group, items in rank_cases(cases, args.by).items():
         t = Table(title=_e(f"{d.name}: {group}, ranked by {args.by} (smaller is better)"))
@@ -629,8 +682,10 @@ def cmd_view(args: argparse.Namespace) -> int:
 
     try:
         view(rrd, web=args.web, bind=args.bind)
-    except ValueError as e:  # RecordingError
-        raise SatexpError(str(e)) from None
+    except ValueError as e:  # RecordingError: no display, no viewer, the viewer failed -- not a usage error
+        err = SatexpError(str(e))
+        err.exit_code = EXIT_FAILED
+        raise err from None
     return EXIT_OK
 
 
@@ -663,7 +718,7 @@ def cmd_registry(args: argparse.Namespace) -> int:
         rep = repair.check(runs_dir)
         if rep.damaged:
             print(f"registry {runs_dir / 'registry.sqlite'}: DAMAGED -- {rep.damaged}")
-            print(f"  run `satexp registry rebuild --runs-dir {runs_dir}` to rebuild it from the "
+            print(f"  run `satexp registry rebuild --runs-dir {_q(runs_dir)}` to rebuild it from the "
                   f"{rep.n_folders} run folders")
             return EXIT_FAILED
         for line in rep.problems:
@@ -723,6 +778,7 @@ class _SweepProgress:
 def cmd_sweep(args: argparse.Namespace) -> int:
     """``satexp sweep``: every (seed, grid point, case) as one run, on a process pool or Dask."""
     import json as _json
+    import os
 
     from .runs import parse_seed_range
     from .runs.registry import Registry
@@ -752,7 +808,7 @@ def cmd_sweep(args: argparse.Namespace) -> int:
             raise SatexpError("sweep needs EXPERIMENT and --seeds A:B (or --resume SWEEP_ID)")
         seeds = parse_seed_range(seeds_arg)
     spec = _load_experiment(experiment)
-    pl = plan(spec, seeds, cases, grid, sets, engine)
+    pl = plan(spec, seeds, cases, grid, sets, engine, record=args.record, workers=args.workers, runs_dir=runs_dir)
     if args.resume and not pl.sweep_id.startswith(args.resume):
         raise SatexpError(f"--resume {args.resume}: the spec of {experiment!r} changed since the sweep "
                           f"(now {pl.sweep_id}); restore it or start a new sweep")
@@ -767,6 +823,12 @@ def cmd_sweep(args: argparse.Namespace) -> int:
     if ct is not None and not (0 < ct < 1e6):
         raise SatexpError(f"--connect-timeout {ct}: expected seconds > 0")
     bar = _SweepProgress(f"sweep {pl.sweep_id}", not args.no_progress)
+    from .runs.limits import disk_note, estimate_sweep
+
+    note = disk_note(estimate_sweep(len(pl.points), len(seeds), [pl.params[(0, c)] for c in pl.cases], args.record,
+                                    args.workers or os.cpu_count() or 1), runs_dir)
+    if note:
+        print(note, file=sys.stderr)
     print(f"sweep {pl.sweep_id}: {pl.n_runs} runs ({len(pl.points)} grid points x {len(seeds)} seeds x "
           f"{len(pl.cases)} cases), executor {args.executor}")
     try:
@@ -774,8 +836,8 @@ def cmd_sweep(args: argparse.Namespace) -> int:
                         argv=["satexp", *args.argv], progress=bar, connect_timeout=args.connect_timeout)
     except KeyboardInterrupt:
         bar.close()
-        print(f"sweep {pl.sweep_id}: INTERRUPTED; resume with `satexp sweep --resume {pl.sweep_id} "
-              f"--runs-dir {runs_dir}`")
+        print(f"sweep {pl.sweep_id}: INTERRUPTED; resume with `satexp sweep --resume {_q(pl.sweep_id)} "
+              f"--runs-dir {_q(runs_dir)}`")
         return EXIT_INTERRUPTED
     finally:
         bar.close()
@@ -787,7 +849,7 @@ def cmd_sweep(args: argparse.Namespace) -> int:
           f"{res.wall_s:.2f} s ({rate:.1f} runs/s)")
     if res.rrd:
         print(f"  summary recording {res.rrd}")
-    print(f"  report: satexp sweep-report {pl.sweep_id} --runs-dir {runs_dir}")
+    print(f"  report: satexp sweep-report {_q(pl.sweep_id)} --runs-dir {_q(runs_dir)}")
     return EXIT_OK if not res.statuses.get("failed") and not res.statuses.get("diverged") else EXIT_FAILED
 
 
@@ -885,7 +947,18 @@ def cmd_claims(args: argparse.Namespace) -> int:
 
     from .experiments import claims
 
-    doc = Path(args.doc)
+    if args.doc is None:
+        doc = _checkout_fidelity()
+        if doc is None:  # an installed satexp, away from its checkout: the table only
+            if args.check:
+                raise SatexpError("--check: no docs/fidelity.md next to this satexp (an installed package); "
+                                  "give the file with --doc FILE")
+            print(claims.render(args.seeds))
+            print("(no docs/fidelity.md next to this satexp: the table is printed; write it into a file with "
+                  "--doc FILE)", file=sys.stderr)
+            return EXIT_OK
+    else:
+        doc = Path(args.doc)
     if args.check:
         want = claims.render(args.seeds)
         if claims.current(doc) != want:
@@ -981,6 +1054,36 @@ def _add_chapter5_parsers(sub: Any, fmt: Any) -> None:
     p.add_argument("--seed", metavar="N", help="seed of the first-layer draw (default: the spec's)")
     p.add_argument("--set", action="append", metavar="KEY=VALUE", help="override a parameter, as for `satexp run`")
     p.set_defaults(func=cmd_rt)
+MAX_WORKERS = 1024
+
+
+def _workers_arg(text: str) -> int:
+    """``--workers N``: an integer 1..:data:`MAX_WORKERS` (``1e20`` or ``10**20`` is one line, not an OverflowError)."""
+    try:
+        n = int(text)
+    except ValueError:
+        raise argparse.ArgumentTypeError(f"expected an integer 1..{MAX_WORKERS}, got {text!r}") from None
+    if not 1 <= n <= MAX_WORKERS:
+        raise argparse.ArgumentTypeError(f"expected an integer 1..{MAX_WORKERS}, got {text!r}")
+    return n
+
+
+def _checkout_fidelity() -> Path | None:
+    """docs/fidelity.md of the checkout this satexp runs from (src/satexp/ -> ../../docs), or None (installed)."""
+    here = Path(__file__).resolve().parent
+    doc = here.parents[1] / "docs" / "fidelity.md"
+    return doc if (here.parent.name == "src" and doc.is_file()) else None
+
+
+def _seeds_count(text: str) -> int:
+    """``claims --seeds N``: N >= 1 (no seeds would be a table of NaNs)."""
+    try:
+        n = int(text)
+    except ValueError:
+        raise argparse.ArgumentTypeError(f"expected a number of seeds >= 1, got {text!r}") from None
+    if not 1 <= n <= 100_000:
+        raise argparse.ArgumentTypeError(f"expected a number of seeds 1..100000, got {text!r}")
+    return n
 
 
 def build_parser() -> argparse.ArgumentParser:
@@ -994,7 +1097,10 @@ def build_parser() -> argparse.ArgumentParser:
     sub = top.add_subparsers(dest="command", metavar="COMMAND", parser_class=_Parser)
 
     p = sub.add_parser("list", help="experiments, their cases and the figures they reproduce", formatter_class=fmt,
-                       epilog="example:\n  satexp list")
+                       epilog="examples:\n  satexp list              # one line per experiment\n"
+                              "  satexp list antiwindup   # its cases and figures\n  satexp list -v           # all of them")
+    p.add_argument("experiment", nargs="?", help="show this experiment's cases and figures")
+    p.add_argument("-v", "--verbose", action="store_true", help="every experiment's cases and figures")
     p.set_defaults(func=cmd_list)
 
     p = sub.add_parser("run", help="run an experiment (every case; one run per seed)", formatter_class=fmt,
@@ -1093,9 +1199,10 @@ def build_parser() -> argparse.ArgumentParser:
                        epilog="examples:\n  satexp claims flexible            # Sec. 6.6 'more than five times', "
                               "20 seeds\n  satexp claims flexible --check    # exit 1 if the table in the doc is stale")
     p.add_argument("claim", choices=("flexible",), help="flexible: Sec. 6.6, PD vs NN on both flexible plants")
-    p.add_argument("--seeds", type=int, default=20, metavar="N", help="seeds 0..N-1 (default 20)")
-    p.add_argument("--doc", default="docs/fidelity.md", metavar="FILE",
-                   help="Markdown file to write the table into, between its markers (default docs/fidelity.md)")
+    p.add_argument("--seeds", type=_seeds_count, default=20, metavar="N", help="seeds 0..N-1 (default 20)")
+    p.add_argument("--doc", default=None, metavar="FILE",
+                   help="Markdown file to write the table into, between its markers (default: docs/fidelity.md "
+                        "of the checkout satexp runs from; an installed satexp prints the table)")
     p.add_argument("--check", action="store_true", help="only check that the table in FILE is current")
     p.set_defaults(func=cmd_claims)
 
@@ -1142,7 +1249,7 @@ def build_parser() -> argparse.ArgumentParser:
     p.add_argument("--executor", default="local", metavar="local|dask|dask://HOST:PORT",
                    help="local: a process pool (default); dask: a LocalCluster; dask://HOST:PORT or "
                         "tls://HOST:PORT: a running scheduler")
-    p.add_argument("--workers", type=int, metavar="N", help="worker processes (default: the cores)")
+    p.add_argument("--workers", type=_workers_arg, metavar="N", help="worker processes (default: the cores)")
     p.add_argument("--record", default="none", choices=("none", "summary", "all"),
                    help="none: metrics only (default); summary: also a .rrd of the distributions and the e1 "
                         "envelope; all: a full run folder per run")
@@ -1389,6 +1496,23 @@ def _optimize_parsers(sub: Any, fmt: Any) -> None:
     p.add_argument("--no-record", action="store_true", help="do not write the .rrd recording")
     _runs_dir_arg(p)
     p.set_defaults(func=cmd_floor)
+ENV_READY_FILE = "SATEXP_READY_FILE"
+
+
+def _signal_ready() -> None:
+    """Create ``$SATEXP_READY_FILE`` (if set) once Ctrl-C and SIGTERM are satexp's to handle.
+
+    For supervisors and tests that signal a run: before this point the interpreter is still starting
+    (a SIGINT during Python's own site import is Python's "Fatal Python error", not satexp's).
+    """
+    import os
+
+    path = os.environ.get(ENV_READY_FILE)
+    if path:
+        try:
+            Path(path).write_text(f"{os.getpid()}\n", encoding="utf-8")
+        except OSError as e:
+            print(f"satexp: warning: ${ENV_READY_FILE}={path}: {e.strerror}", file=sys.stderr)
 
 
 def main(argv: Sequence[str] | None = None) -> int:
@@ -1413,6 +1537,7 @@ def main(argv: Sequence[str] | None = None) -> int:
         return EXIT_INTERRUPTED
     argv = list(sys.argv[1:] if argv is None else argv)
     terminate_as_interrupt()  # SIGTERM (timeout, job schedulers) takes Ctrl-C's path
+    _signal_ready()
     args: Any = None
     try:
         args = build_parser().parse_args(argv)

@@ -38,6 +38,7 @@ a plant; the experiment specs override them.
 from __future__ import annotations
 
 import dataclasses
+import functools
 import math
 import os
 import pickle
@@ -444,6 +445,9 @@ def check_params(p: Params) -> Errors:
         Every violation; ``paths`` are the Params keys involved, most specific
         first.  Empty when ``p`` is valid.
     """
+    bad = leaf_errors(p)
+    if bad:  # a wrong type (S="5", dt=None, n_hidden=True, Kv=["20"]) or a non-finite number: nothing else fits
+        return bad[:1]
     if p.plant not in PLANT_TYPES:
         return [(["plant"], f"plant must be one of {', '.join(PLANTS)}, got {p.plant!r}")]
     law = p.controller.validate("controller", p.plant, p.nj)
@@ -484,6 +488,110 @@ def check_params(p: Params) -> Errors:
                          f"not {p.plant!r}"))
     if not errs:
         errs += size_errors(p)
+    return errs
+
+
+# ------------------------------------------------------------ leaf types
+@functools.lru_cache(maxsize=None)
+def _leaf_hints(cls: type) -> tuple[tuple[str, Any], ...]:
+    import typing
+
+    hints = typing.get_type_hints(cls)
+    return tuple((f.name, hints[f.name]) for f in dataclasses.fields(cls))
+
+
+def _leaf_error(v: Any, tp: Any, key: str) -> str | None:
+    """Why ``v`` is not a ``tp`` (the rules of a spec, satexp.experiments.spec.coerce), or None.
+
+    float: a real number (numpy scalars too), not a bool, finite; int: an integer, not a bool;
+    list/tuple: element-wise (tuples of their length).
+    """
+    import numbers
+    import typing
+
+    origin = typing.get_origin(tp)
+    if tp is float:
+        if isinstance(v, bool) or not isinstance(v, numbers.Real):
+            return f"{key} must be a number, got {type(v).__name__} {v!r}"
+        if not math.isfinite(v):
+            return f"{key} must be a finite number, got {v!r}"
+        return None
+    if tp is int:
+        if isinstance(v, bool) or not isinstance(v, numbers.Integral):
+            return f"{key} must be an integer, got {type(v).__name__} {v!r}"
+        return None
+    if tp is bool:
+        return None if isinstance(v, bool) else f"{key} must be true or false, got {type(v).__name__} {v!r}"
+    if tp is str:
+        return None if isinstance(v, str) else f"{key} must be a string, got {type(v).__name__} {v!r}"
+    if origin in (list, tuple):
+        args = typing.get_args(tp)
+        if not isinstance(v, (list, tuple)):
+            return f"{key} must be a list, got {type(v).__name__} {v!r}"
+        if origin is tuple and len(v) != len(args):
+            return f"{key} must have {len(args)} entries, got {len(v)}"
+        for i, x in enumerate(v):
+            why = _leaf_error(x, args[0] if origin is list else args[i], f"{key}[{i}]")
+            if why:
+                return why
+    return None
+
+
+@functools.lru_cache(maxsize=None)
+def _leaf_plan(cls: type) -> tuple[tuple[str, str, Any], ...]:
+    """Per field: (name, kind, type) with kind "f" (float), "i" (int), "lf" (list of float), "dc" (a table) or
+    "?" (anything else: the general check)."""
+    import typing
+
+    out = []
+    for name, tp in _leaf_hints(cls):
+        if tp is float:
+            kind = "f"
+        elif tp is int:
+            kind = "i"
+        elif typing.get_origin(tp) is list and typing.get_args(tp) == (float,):
+            kind = "lf"
+        elif dataclasses.is_dataclass(tp):
+            kind = "dc"
+        else:
+            kind = "?"
+        out.append((name, kind, tp))
+    return tuple(out)
+
+
+def _fast_ok(v: Any, kind: str) -> bool:
+    """The common valid cases, cheaply (plain finite floats, plain ints, lists of them); False: check fully."""
+    isfinite = math.isfinite
+    if kind == "f":
+        return type(v) is float and isfinite(v)
+    if kind == "i":
+        return type(v) is int
+    if kind == "lf":
+        return type(v) is list and all(type(x) is float and isfinite(x) for x in v)
+    return False
+
+
+def leaf_errors(p: Any, prefix: str = "") -> Errors:
+    """Every field of ``p`` (and its nested tables) against its annotation: types and finite numbers.
+
+    So a :class:`Params` built in code meets the same rules as a spec (``S = "5"``, ``dt = None``,
+    ``n_hidden = True``, ``Kv = ["20"]`` and ``S = inf`` are refused with the key), on either engine alike.
+    """
+    errs: Errors = []
+    for name, kind, tp in _leaf_plan(type(p)):
+        v = getattr(p, name)
+        if kind != "dc" and _fast_ok(v, kind):
+            continue
+        key = f"{prefix}{name}"
+        if dataclasses.is_dataclass(tp):
+            if not isinstance(v, tp):
+                errs.append(([key], f"{key} must be a {tp.__name__} table, got {type(v).__name__}"))
+            else:
+                errs += leaf_errors(v, key + ".")
+            continue
+        why = _leaf_error(v, tp, key)
+        if why:
+            errs.append(([why.split(" ", 1)[0]], why))  # the element's key (Kv[0]) where a list entry is wrong
     return errs
 
 
@@ -555,8 +663,18 @@ def sizes(p: Params) -> Sizes:
 
 
 def signal_width(p: Params) -> int:
-    """Doubles written per sample into the signal columns (every signal, plus t)."""
-    return 1 + sum(info.width for info in catalogue(p))
+    """Doubles written per sample into the signal columns (every signal, plus t).
+
+    Arithmetic on the sizes, never a label per weight (``catalogue(p)`` would build 10⁹ strings for
+    ``nn.n_hidden = 1e9``): the catalogue of the same plant and law with no hidden neurons (cached, a few
+    dozen entries), plus the weights, whose widths are linear in the layer sizes -- W is (L+1) x nj, W_F is
+    (L_F+1).  tests/test_limits.py checks it equals ``1 + sum(i.width for i in catalogue(p))`` on every case.
+    """
+    from .signals import _catalogue
+
+    nj, nfast = p.nj, p.nfast
+    base = sum(info.width for info in _catalogue(p.plant, p.controller.law, 0, 0))
+    return 1 + base + int(p.nn.n_hidden) * nj + (int(p.nnf.n_hidden) if nfast else 0)
 
 
 def max_bytes() -> int:

@@ -159,7 +159,7 @@ def _seeds(where: str, key: str, v: Any) -> list[int]:
     if not isinstance(v, str):
         raise SpecError(where, key, f"expected a seed range \"A:B\" (seeds A..B-1), got {v!r}")
     try:
-        return parse_seed_range(v)
+        return list(parse_seed_range(v))
     except Exception as e:  # SatexpError: one line
         raise SpecError(where, key, str(e).replace("--seeds ", "")) from None
 

@@ -23,9 +23,11 @@ for the rest), so nothing is listed twice.  Every mistake raises a
 
 from __future__ import annotations
 
+import copy
 import dataclasses
 import math
 import os
+import re
 import tomllib
 import types
 import typing
@@ -151,6 +153,8 @@ class ExperimentSpec:
     figures: list[Figure]
     tune: dict[str, Any] = field(default_factory=dict)
     """The ``[tune]`` table (search spaces of ``satexp tune``), checked by :mod:`satexp.experiments.space`."""
+    _plain: dict[str, Params] = dataclasses.field(default_factory=dict, repr=False, compare=False)
+    """Each case resolved without overrides (by :func:`load_spec`'s check): resolved once, copied out."""
 
     @property
     def name(self) -> str:
@@ -192,8 +196,12 @@ class ExperimentSpec:
                 raise SpecError(o.origin or "--set", f"case.{o.case}",
                                 f"unknown case {o.case!r} of experiment {self.name!r} "
                                 f"(cases: {', '.join(self.cases)})")
+        if not overrides and all(c in self._plain for c in names):  # done once already: copies of it
+            return {c: copy.deepcopy(self._plain[c]) for c in names}
         out = {c: self._resolve_case(c, overrides) for c in names}
         self._check_figures(out)
+        if not overrides:
+            self._plain.update((c, copy.deepcopy(p)) for c, p in out.items())
         return out
 
     # ------------------------------------------------------------ internals
@@ -234,6 +242,7 @@ class ExperimentSpec:
         return p.mark_validated()  # validated once, here: the engines do not check it again
 
     def _check_figures(self, resolved: dict[str, Params]) -> None:
+        cats: dict[str, dict[str, Any]] = {}
         for i, fig in enumerate(self.figures):
             key = f"figure[{i}]"
             for c in fig.cases:
@@ -243,7 +252,9 @@ class ExperimentSpec:
             for c in fig.cases:
                 if c not in resolved:
                     continue
-                cat = {s.name: s for s in catalogue(resolved[c])}
+                if c not in cats:  # one catalogue per case, not per figure
+                    cats[c] = {s.name: s for s in catalogue(resolved[c])}
+                cat = cats[c]
                 for s in fig.signals:
                     if s not in cat:
                         raise SpecError(self.where, f"{key}.signals",
@@ -484,6 +495,10 @@ def display_path(path: Path) -> str:
     return rel if not rel.startswith("..") else str(path)
 
 
+CASE_NAME = re.compile(r"[A-Za-z][A-Za-z0-9_-]{0,63}")
+"""A case name: an identifier (``-`` allowed, as in ``pend-sat_nn``); no path separators, dots or spaces."""
+
+
 def load_spec(path: Path | str) -> ExperimentSpec:
     """Parse and validate one experiment spec.
 
@@ -511,6 +526,9 @@ def load_spec(path: Path | str) -> ExperimentSpec:
         raise SpecError(where, "", "no such file") from None
     except tomllib.TOMLDecodeError as e:
         raise SpecError(where, "", f"invalid TOML: {e}") from None
+    except RecursionError:
+        raise SpecError(where, "", "invalid TOML: arrays or tables nested too deeply "
+                        "(a parameter is a number, a list of numbers, or a table)") from None
     allowed = ["experiment", "params", "case", "figure", "tune"]
     for k in raw:
         if k not in allowed:
@@ -534,6 +552,9 @@ def load_spec(path: Path | str) -> ExperimentSpec:
     cases: dict[str, CaseSpec] = {}
     for cname, ct in rcases.items():
         key = f"case.{cname}"
+        if not CASE_NAME.fullmatch(cname):
+            raise SpecError(where, key, f"bad case name {cname!r}: expected a letter, then letters, digits, '_' "
+                            "or '-' (at most 64; the name goes into run ids, file names and signal keys)")
         if not isinstance(ct, dict):
             raise SpecError(where, key, f"expected a table [case.{cname}], got {_describe(ct)}")
         t = check_table(ct, CaseTable, where, key, skip=("params",))
@@ -598,6 +619,8 @@ def parse_value(text: str) -> Any:
     """
     try:
         return tomllib.loads(f"v = {text}")["v"]
+    except RecursionError:
+        raise ValueError("arrays nested too deeply (a value is a number, a list of numbers, or a word)") from None
     except tomllib.TOMLDecodeError as e:
         word = text.strip()
         if word and all(ch.isalnum() or ch in "_-" for ch in word):

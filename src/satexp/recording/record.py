@@ -776,23 +776,68 @@ def live(urls: Sequence[str]) -> Iterator[list[str]]:
         _LIVE_URLS[:] = saved
 
 
-def _popen(cmd: list[str], **kw: Any) -> Any:
-    """``subprocess.Popen`` (a seam for the tests' fake viewer)."""
-    return subprocess.Popen(cmd, **kw)
+def viewer_binary() -> str:
+    """The viewer executable rerun-sdk ships (``rerun_cli/rerun``), else ``rerun`` on the PATH.
+
+    The binary itself, not the Python wrapper script: the process started is the viewer (its PID is the one that
+    listens, and the one to stop).
+    """
+    try:
+        import rerun_cli  # type: ignore[import-untyped]
+
+        exe = Path(rerun_cli.__file__).with_name("rerun")
+        if exe.is_file() and os.access(exe, os.X_OK):
+            return str(exe)
+    except ImportError:  # pragma: no cover - rerun-sdk without its CLI wheel
+        pass
+    found = shutil.which("rerun")
+    if not found:
+        raise RecordingError("the rerun viewer is not installed (pip install rerun-sdk==0.41.0)")
+    return found
+
+
+def has_display() -> bool:
+    """Whether a native viewer window can open (on Linux: ``$DISPLAY`` or a Wayland display is set)."""
+    if not sys.platform.startswith("linux"):
+        return True
+    return any(os.environ.get(k) for k in ("DISPLAY", "WAYLAND_DISPLAY", "WAYLAND_SOCKET"))
+
+
+SPAWNED: list[subprocess.Popen[bytes]] = []
+"""The viewer processes :func:`spawn_viewer` started (they outlive satexp, as ``rr.spawn``'s do)."""
+
+_ANSI = re.compile(r"\x1b\[[0-9;]*m")
+
+
+def _last_line(log: Any) -> str:
+    """The last meaningful line of a viewer's captured output, without colour codes."""
+    log.seek(0)
+    lines = [_ANSI.sub("", x).strip() for x in log.read().decode("utf-8", "replace").splitlines()]
+    lines = [x for x in lines if x and not x.startswith(("Troubleshooting", "Report bugs", "stack backtrace"))]
+    return lines[-1][:300] if lines else "no output"
+
+
+def _free_local_port() -> int:
+    with socket.socket() as s:
+        s.bind(("127.0.0.1", 0))
+        return int(s.getsockname()[1])
 
 
 def spawn_viewer(port: int | None = None, bind: str = "127.0.0.1") -> str:
-    """Start the native Rerun viewer listening on ``bind:port`` (or reuse the one already there).
+    """Start a Rerun viewer listening on ``bind:port`` (or reuse the one already there).
 
-    The viewer is started as ``rerun --port PORT --bind BIND`` (``rr.spawn``
-    has no bind address, and its gRPC server would listen on 0.0.0.0).
+    The viewer binary of rerun-sdk is started as its own process (detached: it outlives this one), bound to
+    ``bind`` (loopback unless asked: ``rr.spawn`` has no bind address, and its gRPC server would listen on
+    0.0.0.0), with its output captured (no Rust logs on the terminal).  With a display it is the native
+    viewer; on a machine without one (no ``$DISPLAY``/Wayland) it is Rerun's gRPC server with the web viewer
+    (``--serve-web``), also on 127.0.0.1, and its address is printed.
 
     Parameters
     ----------
     port : int, optional
-        Default :data:`VIEWER_PORT`.
+        Default ``$SATEXP_VIEWER_PORT``, else :data:`VIEWER_PORT`.
     bind : str
-        Address its gRPC server listens on (default loopback only).
+        Address its gRPC server (and the web viewer) listen on (default loopback only).
 
     Returns
     -------
@@ -802,34 +847,50 @@ def spawn_viewer(port: int | None = None, bind: str = "127.0.0.1") -> str:
     Raises
     ------
     RecordingError
-        The viewer cannot be started.
+        The viewer cannot be started (one line: its last message).
     """
+    import tempfile
     import time
 
-    port = VIEWER_PORT if port is None else port
+    if port is None:
+        env_port = os.environ.get("SATEXP_VIEWER_PORT", "").strip()
+        if env_port and not (env_port.isdigit() and 0 < int(env_port) < 65536):
+            raise RecordingError(f"$SATEXP_VIEWER_PORT={env_port!r}: expected a port number 1..65535")
+        port = int(env_port) if env_port else VIEWER_PORT
     url = grpc_url(port)
     try:
-        return check_url(url, timeout=0.2)  # one is already there: reuse it
+        return check_url(url, timeout=0.2)  # one is there already: reuse it
     except RecordingError:
         pass
-    cmd = viewer_command(None, bind=bind) + ["--port", str(port), "--hide-welcome-screen",
-                                             "--memory-limit", "75%", "--server-memory-limit", "1GiB"]
-    env = dict(os.environ)
-    env.setdefault("RERUN_ANALYTICS", "off")
+    cmd = [viewer_binary(), "--port", str(port), "--bind", bind, "--hide-welcome-screen"]
+    web = None
+    if not has_display():
+        web = _free_local_port()
+        cmd += ["--serve-web", "--web-viewer-port", str(web)]
+    env = dict(os.environ, RERUN_ANALYTICS="off")
+    log = tempfile.TemporaryFile()
     try:
-        proc = _popen(cmd, env=env, stdin=subprocess.DEVNULL, stdout=subprocess.DEVNULL,
-                                stderr=subprocess.DEVNULL, start_new_session=True)
+        proc = subprocess.Popen(cmd, stdin=subprocess.DEVNULL, stdout=log, stderr=log, env=env,
+                                start_new_session=True)
     except OSError as exc:
-        raise RecordingError(f"cannot start the Rerun viewer: {exc}") from None
+        raise RecordingError(f"cannot start the Rerun viewer ({' '.join(cmd[:1])}): {exc.strerror or exc}") from None
+    SPAWNED.append(proc)
     for _ in range(100):  # it takes a moment to listen
+        if proc.poll() is not None:
+            raise RecordingError(f"the Rerun viewer exited at start (status {proc.returncode}: {_last_line(log)}); "
+                                 "use --connect URL, or `satexp view RUN --web` afterwards")
         try:
-            return check_url(url, timeout=0.2)
+            check_url(url, timeout=0.2)
+            break
         except RecordingError:
-            if proc.poll() is not None:
-                raise RecordingError(f"the Rerun viewer exited at once (status {proc.returncode}; no display?); "
-                                     "record to a file and open it with `satexp view --web`") from None
             time.sleep(0.1)
-    raise RecordingError(f"the Rerun viewer did not start listening on port {port}")
+    else:
+        raise RecordingError(f"the Rerun viewer did not start listening on port {port} ({_last_line(log)})")
+    if web is not None:
+        q = urllib.parse.quote(url, safe="")
+        print(f"no display: the Rerun web viewer is at http://127.0.0.1:{web}/?url={q} (pid {proc.pid})",
+              file=sys.stderr)
+    return url
 
 
 # ---------------------------------------------------------------- viewer
@@ -877,17 +938,25 @@ def view(path: Path, web: bool = False, bind: str = "127.0.0.1") -> None:
     RecordingError
         If the file does not exist or the viewer cannot be started.
     """
+    import tempfile
+
     path = Path(path)
     if not path.is_file():
         raise RecordingError(f"no recording at {path}")
+    if not web and not has_display():
+        raise RecordingError(f"no display for the native viewer ($DISPLAY and $WAYLAND_DISPLAY are unset): "
+                             f"use --web (serves the web viewer on {bind}), or --save FILE and open {path.name} "
+                             "where there is a display")
     cmd = viewer_command(path, web=web, bind=bind)
     env = dict(os.environ)
     env.setdefault("RERUN_ANALYTICS", "off")
-    try:
-        subprocess.run(cmd, check=True, env=env)
-    except FileNotFoundError:
-        raise RecordingError("the rerun viewer is not installed (pip install rerun-sdk==0.41.0)") from None
-    except subprocess.CalledProcessError as exc:
-        raise RecordingError(f"the rerun viewer exited with status {exc.returncode}") from None
-    except KeyboardInterrupt:
-        pass
+    with tempfile.TemporaryFile() as log:
+        try:  # the native viewer's Rust logs go to a file; its last line is the message if it fails
+            subprocess.run(cmd, check=True, env=env, stdout=None if web else log, stderr=None if web else log)
+        except FileNotFoundError:
+            raise RecordingError("the rerun viewer is not installed (pip install rerun-sdk==0.41.0)") from None
+        except subprocess.CalledProcessError as exc:
+            raise RecordingError(f"the rerun viewer exited with status {exc.returncode}"
+                                 + ("" if web else f" ({_last_line(log)}); try --web or --save FILE")) from None
+        except KeyboardInterrupt:
+            pass

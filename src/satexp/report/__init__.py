@@ -70,7 +70,7 @@ def report(experiments: Iterable[str] = (), seeds: str | Iterable[int] = "0:50",
     from .build import Options, build
 
     def seeds_of(s: str | Iterable[int]) -> list[int]:
-        return parse_seed_range(s) if isinstance(s, str) else [int(x) for x in s]
+        return list(parse_seed_range(s)) if isinstance(s, str) else [int(x) for x in s]
 
     opts = Options(experiments=list(experiments), seeds=seeds_of(seeds), gain_seeds=seeds_of(gain_seeds),
                    sets=list(sets), out=Path(out), runs_dir=Path(runs_dir) if runs_dir else runs_dir_default(),

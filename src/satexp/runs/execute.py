@@ -58,8 +58,11 @@ def run(req: RunRequest, runs_dir: Path, record: bool = True, argv: list[str] | 
         ``interrupted``.
     """
     from .durable import writer_lock
+    from .limits import check_run
 
+    check_run(req.cases.values(), 1, record, runs_dir)  # before any row or folder (one line past the limits)
     Registry(runs_dir).ensure()  # a damaged registry is reported before any run folder is created
+    envinfo.prefetch()  # git / compiler / package versions, while the cases compute
     with writer_lock(runs_dir):  # a `registry rebuild` waits for this run (and this run for it)
         return _run(req, runs_dir, record, argv, on_case, recorder)
 

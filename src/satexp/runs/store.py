@@ -10,6 +10,7 @@ read a stored run back.
 from __future__ import annotations
 
 import os
+import shlex
 import time
 import zipfile
 from pathlib import Path
@@ -23,7 +24,7 @@ from ..errors import RunNotFound, SatexpError
 from ..experiments.metrics import jsonable
 from . import envinfo
 from .compute import RunOutput
-from .durable import StorageError, os_error, read_json_file, write_json, write_npz
+from .durable import StorageError, fsync_dir, os_error, read_json_file, write_json, write_npz
 from .request import RunRequest
 
 ENV_RUNS_DIR = "SATEXP_RUNS_DIR"
@@ -88,8 +89,8 @@ def metrics_doc(run_id: str, req: RunRequest, out: RunOutput) -> dict[str, Any]:
     }
 
 
-def _write_json(path: Path, doc: Any) -> None:
-    write_json(path, doc)
+def _write_json(path: Path, doc: Any, sync_dir: bool = True) -> None:
+    write_json(path, doc, sync_dir=sync_dir)
 
 
 def summary_markdown(run_id: str, req: RunRequest, out: RunOutput) -> str:
@@ -145,7 +146,8 @@ def store(run_dir: Path, run_id: str, req: RunRequest, out: RunOutput, started: 
     spec = req.spec_dict()
     spec["run_id"] = run_id
     spec.update(extra_spec or {})
-    _write_json(run_dir / SPEC_FILE, spec)
+    # every file fsynced, the folder once after the last of them (one directory fsync instead of five)
+    _write_json(run_dir / SPEC_FILE, spec, sync_dir=False)
     warrs: dict[str, np.ndarray] = {"seed": np.array(str(req.seed))}
     sarrs: dict[str, np.ndarray] = {}
     for c, o in out.cases.items():
@@ -156,13 +158,14 @@ def store(run_dir: Path, run_id: str, req: RunRequest, out: RunOutput, started: 
         sarrs[f"{c}/t"] = o.result.t
         for k, a in o.result.signals.items():
             sarrs[f"{c}/{k}"] = a
-    write_npz(run_dir / WEIGHTS_FILE, cast(dict[str, Any], warrs))
-    write_npz(run_dir / SIGNALS_FILE, cast(dict[str, Any], sarrs))
+    write_npz(run_dir / WEIGHTS_FILE, cast(dict[str, Any], warrs), sync_dir=False)
+    write_npz(run_dir / SIGNALS_FILE, cast(dict[str, Any], sarrs), sync_dir=False)
     doc = metrics_doc(run_id, req, out)
-    _write_json(run_dir / METRICS_FILE, doc)
+    _write_json(run_dir / METRICS_FILE, doc, sync_dir=False)
     env = envinfo.collect(started, None, out.status, argv)
     env["recording"] = rrd.name if record and out.cases else None  # `show`/`registry check`: missing or not made
-    _write_json(run_dir / ENV_FILE, env)
+    _write_json(run_dir / ENV_FILE, env, sync_dir=False)
+    fsync_dir(run_dir)  # the renames are durable before the caller commits the registry row
     if record and out.cases:
         if submitted:
             from .recorder import RecorderGone
@@ -223,7 +226,7 @@ def find_run(runs_dir: Path, ref: str) -> Path:
     if len(hits) > 1:
         raise RunNotFound(f"run {ref!r} is ambiguous in {runs_dir}: {', '.join(h.name for h in hits[:5])}"
                           + (", ..." if len(hits) > 5 else ""))
-    raise RunNotFound(f"no run {ref!r} in {runs_dir} (see `satexp runs --runs-dir {runs_dir}`)")
+    raise RunNotFound(f"no run {ref!r} in {runs_dir} (see `satexp runs --runs-dir {shlex.quote(str(runs_dir))}`)")
 
 
 def read_json(path: Path) -> dict[str, Any]:

@@ -146,22 +146,32 @@ def parse_grid(args: list[str]) -> list[tuple[str, list[str]]]:
     return axes
 
 
-def plan(spec: ExperimentSpec, seeds: list[int], cases: list[str] | None, grid: list[str],
-         sets: list[str], engine: str) -> SweepPlan:
+def plan(spec: ExperimentSpec, seeds: list[int] | range, cases: list[str] | None, grid: list[str],
+         sets: list[str], engine: str, record: str = "none", workers: int | None = None,
+         runs_dir: Path | None = None) -> SweepPlan:
     """Resolve a sweep: every grid point's Params for every case, through the spec's override machinery.
+
+    The whole sweep (grid points x seeds x cases) is checked against the memory and disk limits
+    (:func:`satexp.runs.limits.check_sweep`) before the grid's product is built.
 
     Raises
     ------
     SatexpError
-        A bad key or value (one line naming the ``--set``/``--grid`` argument).
+        A bad key or value (one line naming the ``--set``/``--grid`` argument), or a sweep past the limits.
     """
+    from .limits import check_sweep, grid_points
     from .plan import make_plan
 
+    # the bookkeeping of the whole grid first, from the value counts alone (no value parsed, no case resolved)
+    counts = [(a, split_values(a.partition("=")[2])) for a in grid]
+    check_sweep(grid_points(counts), len(seeds), [], record, workers, runs_dir,
+                n_cases=len(cases) if cases else len(spec.cases))
     axes = parse_grid(grid)
     base = make_plan(spec, seeds, cases, sets, engine)  # the plan of the CLI and the API, plus the grid
     base_over = list(base.overrides)
     req0 = base.request()
     case_names = list(req0.cases)
+    check_sweep(grid_points(axes), len(seeds), list(req0.cases.values()), record, workers, runs_dir)
     points: list[GridPoint] = []
     params: dict[tuple[int, str], Params] = {}
     combos = list(itertools.product(*[[f"{k}={v}" for v in vs] for k, vs in axes])) if axes else [()]
@@ -174,10 +184,17 @@ def plan(spec: ExperimentSpec, seeds: list[int], cases: list[str] | None, grid: 
             params[(i, c)] = p
         points.append(GridPoint(i, list(combo), ", ".join(combo) or "(base)"))
     definition = {"format": "satexp-sweep/1", "experiment": spec.name, "spec_sha256": req0.meta["spec_sha256"],
-                  "seeds": [seeds[0], seeds[-1] + 1] if seeds == list(range(seeds[0], seeds[-1] + 1)) else seeds,
+                  "seeds": [seeds[0], seeds[-1] + 1] if _contiguous(seeds) else list(seeds),
                   "cases": case_names, "grid": [[k, vs] for k, vs in axes], "sets": list(sets), "engine": engine}
     h = hashlib.sha256(json.dumps(definition, sort_keys=True).encode()).hexdigest()
     return SweepPlan(f"sw-{spec.name}-{h[:12]}", h, definition, points, params, list(seeds), case_names, engine)
+
+
+def _contiguous(seeds: list[int] | range) -> bool:
+    """Seeds A, A+1, ..., B-1 (stored as [A, B])."""
+    if isinstance(seeds, range):
+        return seeds.step == 1
+    return list(seeds) == list(range(seeds[0], seeds[-1] + 1))
 
 
 # ------------------------------------------------------------------ workers
@@ -214,19 +231,29 @@ def run_batch(items: list[tuple[str, int, str, Params, str]], record: str) -> li
         ``weights`` and final weights.
     """
     from ..experiments.metrics import case_metrics, jsonable
-    from .compute import simulate_case
 
     out = []
+    # Per distinct Params of the batch (one per grid point and case; pickling keeps them shared): validation,
+    # reference rows and metric labels are computed once, not once per seed.
+    invariants: dict[int, tuple[Params, Any, dict[str, tuple[str, ...]]] | SatexpError] = {}
     for run_id, seed, case, p, engine in items:
         t0 = time.perf_counter()
         r: dict[str, Any] = {"run_id": run_id, "host": HOST, "pid": os.getpid(), "started": envinfo.now_iso()}
+        inv = invariants.get(id(p))
+        if inv is None:
+            try:
+                inv = invariants[id(p)] = _invariants(p)
+            except SatexpError as e:
+                inv = invariants[id(p)] = e
         try:
-            w, res = simulate_case(p, seed, engine)
+            if isinstance(inv, SatexpError):
+                raise inv
+            w, res = _simulate_with(p, seed, engine, inv[1])
         except SatexpError as e:
             r.update(status="failed", message=str(e), metrics={}, wall_s=time.perf_counter() - t0)
             out.append(r)
             continue
-        m = jsonable(case_metrics(p, res))
+        m = jsonable(case_metrics(p, res, labels=inv[2]))
         r.update(status="ok" if res.status == "ok" else "diverged", message=res.message, metrics=m,
                  wall_s=time.perf_counter() - t0)
         if record == "summary":
@@ -240,6 +267,35 @@ def run_batch(items: list[tuple[str, int, str, Params, str]], record: str) -> li
             r["weights"] = w
         out.append(r)
     return out
+
+
+def _invariants(p: Params) -> tuple[Params, Any, dict[str, tuple[str, ...]]]:
+    """What every seed of one Params shares: validated once, its reference rows, its metric labels."""
+    from ..core.trajectory import reference_rows
+    from ..experiments.metrics import metric_labels
+
+    p.ensure_valid()  # validated by the plan: only a changed Params is checked again
+    return p, reference_rows(p), metric_labels(p)
+
+
+def _simulate_with(p: Params, seed: int, engine: str, ref: Any) -> tuple[Any, Any]:
+    """:func:`satexp.runs.compute.simulate_case` with the reference rows given (``p`` already validated).
+
+    The same weights and the same engine call (``CoreSim(p, w).run(ref)``) as
+    :func:`satexp.engines.simulate`, so the same bits.
+    """
+    from ..core.weights import weights_for
+    from .compute import simulate_case
+
+    if engine != "c":
+        return simulate_case(p, seed, engine)
+    from ..engines import CoreError, CoreSim
+
+    w = weights_for(p, seed)
+    try:
+        return w, CoreSim(p, w).run(ref)
+    except CoreError as e:
+        raise SatexpError(f"engine 'c' rejected the parameters: {e}") from None
 
 
 # ---------------------------------------------------------------- executors
@@ -794,7 +850,7 @@ def _run_sweep(plan_: SweepPlan, runs_dir: Path, executor: str, workers: int | N
                         n_batch_files += 1
                         write_json(sdir / BATCH_DIR / f"{n_batch_files:05d}-{os.getpid()}.json",
                                    {"format": "satexp-sweep-batch/1", "sweep_id": plan_.sweep_id,
-                                    "rows": [_jsonable_row(r) for r in rows]})
+                                    "rows": [_jsonable_row(r) for r in rows]}, indent=None)  # compact: C encoder
                         reg.insert_rows(rows)
                         for r in rows:  # counted before a held interrupt is raised: the message matches the rows
                             pending.pop(r["run_id"], None)
