@@ -52,9 +52,20 @@ def satexp(*args: str, timeout: float = 120) -> subprocess.CompletedProcess[str]
                           capture_output=True, text=True, timeout=timeout)
 
 
-def satexp_proc(*args: str) -> subprocess.Popen[str]:
-    return subprocess.Popen([sys.executable, "-m", "satexp.cli", *args], env=env_with_src(),
+def satexp_proc(*args: str, ready: Path | None = None) -> subprocess.Popen[str]:
+    env = env_with_src() if ready is None else {**env_with_src(), "SATEXP_READY_FILE": str(ready)}
+    return subprocess.Popen([sys.executable, "-m", "satexp.cli", *args], env=env,
                             stdout=subprocess.PIPE, stderr=subprocess.PIPE, text=True)
+
+
+def wait_ready(p: subprocess.Popen[str], ready: Path, limit: float = 60.0) -> None:
+    """Until the child says Ctrl-C is satexp's to handle ($SATEXP_READY_FILE), or it has exited.
+
+    A SIGINT during the interpreter's own start-up (its site import) is Python's "Fatal Python error", which
+    no program can catch; the kill points of SIGINT are therefore drawn after this point."""
+    t0 = time.monotonic()
+    while not ready.exists() and p.poll() is None and time.monotonic() - t0 < limit:
+        time.sleep(0.005)
 
 
 def one_line_error(r: subprocess.CompletedProcess[str], *words: str) -> None:
@@ -170,7 +181,10 @@ def test_rebuild_killed_at_20_random_points_loses_no_row(populated: Path, tmp_pa
     for trial in range(20):
         sig = RNG.choice([signal.SIGKILL, signal.SIGTERM, signal.SIGINT])
         delay = RNG.uniform(0.0, full)
-        p = satexp_proc("registry", "rebuild", "--runs-dir", str(rd))
+        ready = tmp_path / f"ready-{trial}"
+        p = satexp_proc("registry", "rebuild", "--runs-dir", str(rd), ready=ready)
+        if sig == signal.SIGINT:  # SIGKILL and SIGTERM may land anywhere, start-up included
+            wait_ready(p, ready)
         time.sleep(delay)
         if p.poll() is None:
             p.send_signal(sig)
@@ -441,7 +455,9 @@ def test_workers_killed_again_and_again_stop_the_sweep_as_failed_keeping_what_co
     if p.returncode == 0:  # the sweep outran the kills: then it is complete and whole
         assert sw["status"] == "complete" and len(rows) == 300
         return
-    assert p.returncode == 1 and "Traceback" not in err and err.count("\n") == 1, err
+    # one error line, after the sweep's disk estimate (printed first for a sweep of >= 10 runs, issue 18 item 3)
+    lines = [x for x in err.splitlines() if not x.startswith("the sweep of ")]
+    assert p.returncode == 1 and "Traceback" not in err and len(lines) == 1, err
     assert "the process pool broke 3 times" in err and "--resume" in err, err
     assert sw["status"] == "failed" and "broke" in sw["message"]
     batch_ids = {r["run_id"] for f in rd.glob("sw-*/batches/*.json") for r in json.loads(f.read_text())["rows"]}

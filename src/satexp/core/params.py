@@ -571,16 +571,27 @@ def _fast_ok(v: Any, kind: str) -> bool:
     return False
 
 
+@functools.lru_cache(maxsize=None)
+def _infinite_ok() -> frozenset[str]:
+    """Fields a block declares may be +-inf (``Field.infinite_ok``: lock-in-place's ``t_fail = inf``, never)."""
+    return frozenset(f.name for table in (blocks.ACTUATORS, blocks.LAWS) for m in table.values()
+                     for f in getattr(m, "FIELDS", ()) if f.infinite_ok)
+
+
 def leaf_errors(p: Any, prefix: str = "") -> Errors:
     """Every field of ``p`` (and its nested tables) against its annotation: types and finite numbers.
 
     So a :class:`Params` built in code meets the same rules as a spec (``S = "5"``, ``dt = None``,
     ``n_hidden = True``, ``Kv = ["20"]`` and ``S = inf`` are refused with the key), on either engine alike.
+    A field a block declares ``infinite_ok`` may be +-inf (never NaN), as in C.
     """
     errs: Errors = []
+    inf_ok = _infinite_ok()
     for name, kind, tp in _leaf_plan(type(p)):
         v = getattr(p, name)
         if kind != "dc" and _fast_ok(v, kind):
+            continue
+        if kind == "f" and name in inf_ok and type(v) is float and math.isinf(v):
             continue
         key = f"{prefix}{name}"
         if dataclasses.is_dataclass(tp):

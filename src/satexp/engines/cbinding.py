@@ -182,12 +182,18 @@ def signal_table(cp: Any) -> list[tuple[str, int, int]]:
 
 
 def _example(plant: str) -> Params:
-    """A valid configuration of ``plant``: its own base, else the first base it runs on."""
+    """A valid configuration of ``plant``: its own base, else the first base it runs on.
+
+    Ten samples long: only its sizes and signals are compared with C, so the user's memory limit
+    (``SATEXP_MAX_BYTES``) never refuses the import."""
     if plant in BASES:
-        return BASES[plant]()
+        p = BASES[plant]()
+        p.t_final = 10 * p.dt
+        return p
     for make in BASES.values():
         p = make()
         p.plant = plant
+        p.t_final = 10 * p.dt
         if not p.errors():
             return p
     raise CoreMismatch(f"plant {plant!r}: no base parameter set validates for it")  # pragma: no cover

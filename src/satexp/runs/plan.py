@@ -25,7 +25,8 @@ class Plan:
     Attributes
     ----------
     spec : ExperimentSpec
-    seeds : tuple of int or "appendix"
+    seeds : tuple of int or "appendix", or range
+        A ``--seeds A:B`` range stays a :class:`range` (nothing is built per seed).
     cases : tuple of str or None
         None: every case of the spec.
     overrides : tuple of Override
@@ -36,7 +37,7 @@ class Plan:
     """
 
     spec: ExperimentSpec
-    seeds: tuple[int | str, ...]
+    seeds: tuple[int | str, ...] | range
     cases: tuple[str, ...] | None
     overrides: tuple[Override, ...]
     sets: tuple[str, ...]
@@ -96,6 +97,7 @@ def make_plan(spec: ExperimentSpec, seeds: Iterable[int | str] | None = None, ca
             else:
                 over.append(parse_override(str(o)))
                 sets.append(str(o))
-    seeds_t = tuple(seeds) if seeds is not None else (spec.meta.seed,)
+    # a range stays a range: `--seeds 0:100000000` builds nothing per seed before the limits refuse it
+    seeds_t = seeds if isinstance(seeds, range) else tuple(seeds) if seeds is not None else (spec.meta.seed,)
     return Plan(spec=spec, seeds=seeds_t, cases=tuple(cases) if cases else None, overrides=tuple(over),
                 sets=tuple(sets), engine=engine)
