@@ -260,7 +260,7 @@ def test_an_interrupted_sweep_is_never_complete(tmp_path: Path) -> None:
     require_core()
     env = dict(os.environ, PYTHONPATH=str(ROOT / "src"))
     args = [sys.executable, "-m", "satexp.cli", "sweep", "pendulum", "--seeds", "0:400", "--case", "nn",
-            "--set", "t_final=2", "--workers", "1", "--no-progress", "--runs-dir", str(tmp_path)]
+            "--workers", "1", "--no-progress", "--runs-dir", str(tmp_path)]  # 20 s runs: seconds left after 10 rows
     p = subprocess.Popen(args, stdout=subprocess.PIPE, stderr=subprocess.PIPE, env=env, text=True)
     reg = tmp_path / "registry.sqlite"
     t0 = time.monotonic()
