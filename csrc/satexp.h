@@ -134,10 +134,11 @@ typedef enum sx_antiwindup_kind {
     SX_AW_NONE = 0,             /* plain integrator: windup */
     SX_AW_VLPI = 1,             /* variable-limit PI (Safaric): u_i clamped to u_max - u_p / u_min - u_p */
     SX_AW_CONDITIONAL = 2,      /* integration stops while saturated and e, u of the same sign */
-    SX_AW_LIMITED = 3,          /* limited integrator, Fig. 1.3: u_i' = Ki e - dz_c(u_i)/T_t */
+    SX_AW_LIMITED = 3,          /* limited integrator, Fig. 1.3: u_i' = Ki e - Kdz dz_c(u_i) */
     SX_AW_TRACKING_A = 4,       /* Fig. 1.4a: u = sat_c(v), u_i' = Ki e + (sat_c(v) - v)/T_t */
     SX_AW_TRACKING_B = 5,       /* Fig. 1.4b: u = v unrestricted, u_i' = Ki e - dz_c(v)/T_t */
-    SX_AW_MODIFIED_TRACKING = 6 /* Fig. 1.5: the PD part limited inside the feedback */
+    SX_AW_MODIFIED_TRACKING = 6, /* Fig. 1.5: the PD part limited inside the feedback */
+    SX_AW_VLPI_ZERO = 7         /* VLPI, second reading (docs/fidelity.md 5.1): the clamp never pushes u_i past 0 */
 } sx_antiwindup_kind;
 
 typedef enum sx_actuator_kind {
@@ -217,6 +218,7 @@ typedef struct sx_controller_params { /* the tracking law */
     double Ki[SX_MAX_J];  /* integral gain per joint: u_i' = Ki (y_d - y) + anti-windup term */
     double Tt;            /* tracking time constant T_t > 0 (limited, tracking_*, modified_tracking) */
     double u_min, u_max;  /* the controller's model of the command range, u_min < u_max */
+    double Kdz;           /* dead-zone gain of the limited integrator (Fig. 1.3), "sufficiently high", > 0 */
 } sx_controller_params;
 
 typedef struct sx_nn_params {

@@ -45,6 +45,7 @@ static int check(const sx_params *p, const sx_plant_ops *plant)
         if (!isfinite(c->Ki[j]) || !(c->Ki[j] >= 0.0)) return SX_E_PARAM;
     if (!isfinite(c->Tt) || !(c->Tt > 0.0)) return SX_E_PARAM;
     if (!isfinite(c->u_min) || !isfinite(c->u_max) || !(c->u_min < c->u_max)) return SX_E_PARAM;
+    if (c->antiwindup == SX_AW_LIMITED && (!isfinite(c->Kdz) || !(c->Kdz > 0.0))) return SX_E_PARAM;
     switch (c->antiwindup) {
     case SX_AW_NONE:
     case SX_AW_VLPI:
@@ -53,6 +54,7 @@ static int check(const sx_params *p, const sx_plant_ops *plant)
     case SX_AW_TRACKING_A:
     case SX_AW_TRACKING_B:
     case SX_AW_MODIFIED_TRACKING:
+    case SX_AW_VLPI_ZERO:
         return SX_OK;
     }
     return SX_E_PARAM;
@@ -83,7 +85,7 @@ static void output(sx_sim *sim, const double *x, const double *ref, double *xnn)
     for (j = 0; j < sim->z.nj; j++) {
         const double ei = brunovsky ? -s->e[j] : s->e[j]; /* y_d - y */
         const double up = s->w[j];
-        double ui = xc[j], v, rate = c->Ki[j] * ei;
+        double ui = xc[j], v, lim, rate = c->Ki[j] * ei;
         switch (c->antiwindup) {
         case SX_AW_NONE:
         case SX_AW_LIMITED:
@@ -93,6 +95,18 @@ static void output(sx_sim *sim, const double *x, const double *ref, double *xnn)
         case SX_AW_VLPI: /* Sec. 1.2 steps 2-5 */
             if (ei > 0.0 && c->u_max - up < ui) ui = c->u_max - up;
             else if (ei < 0.0 && c->u_min - up > ui) ui = c->u_min - up;
+            s->w[j] = up + ui;
+            break;
+        case SX_AW_VLPI_ZERO: /* the same limit, but the clamp never drives u_i past 0 */
+            if (ei > 0.0 && c->u_max - up < ui) {
+                lim = c->u_max - up;
+                if (lim < 0.0) lim = 0.0;
+                if (ui > lim) ui = lim;
+            } else if (ei < 0.0 && c->u_min - up > ui) {
+                lim = c->u_min - up;
+                if (lim > 0.0) lim = 0.0;
+                if (ui < lim) ui = lim;
+            }
             s->w[j] = up + ui;
             break;
         case SX_AW_CONDITIONAL: /* off while saturated and e, u of the same sign */
@@ -123,11 +137,12 @@ static void rhs(const sx_sim *sim, const double *xc, double *xcdot)
         switch (c->antiwindup) {
         case SX_AW_NONE:
         case SX_AW_VLPI:
+        case SX_AW_VLPI_ZERO:
         case SX_AW_CONDITIONAL:
             xcdot[j] = h[H_RATE + j];
             break;
-        case SX_AW_LIMITED: /* Fig. 1.3: dead zone of the integrator output, gain 1/T_t */
-            xcdot[j] = h[H_RATE + j] - it * dz_c(c, ui);
+        case SX_AW_LIMITED: /* Fig. 1.3: dead zone of the integrator output, its own gain Kdz (Sec. 1.2) */
+            xcdot[j] = h[H_RATE + j] - c->Kdz * dz_c(c, ui);
             break;
         case SX_AW_TRACKING_A: /* Fig. 1.4a: (sat_c(v) - v)/T_t */
             v = up + ui;
@@ -150,7 +165,7 @@ static void rhs(const sx_sim *sim, const double *xc, double *xcdot)
 static void commit(sx_sim *sim, double *xc)
 {
     int j;
-    if (sim->p.controller.antiwindup != SX_AW_VLPI) return;
+    if (sim->p.controller.antiwindup != SX_AW_VLPI && sim->p.controller.antiwindup != SX_AW_VLPI_ZERO) return;
     for (j = 0; j < sim->z.nj; j++) xc[j] = sim->h_law[H_UIC + j];
 }
 
@@ -159,6 +174,7 @@ static void example(sx_params *p)
 {
     p->controller.Ki[0] = p->controller.Ki[1] = 5.0;
     p->controller.Tt = 0.3;
+    p->controller.Kdz = 100.0;
     p->controller.u_min = p->actuator.tau_min;
     p->controller.u_max = p->actuator.tau_max;
 }

@@ -151,6 +151,7 @@ FIELD: dict[str, str] = {
     "antiwindup": "controller.antiwindup",
     "Ki": "controller.Ki",
     "Tt": "controller.Tt",
+    "Kdz": "controller.Kdz",
     "u_min": "controller.u_min",
     "u_max": "controller.u_max",
     # NN (NN_R)

@@ -54,7 +54,7 @@ SINE_ONLY = {name: NA("used by reference kind 'sine' only") for name in ("ref_am
 BANGBANG_ONLY = {name: NA("used by reference kind 'bangbang' only") for name in ("ref_theta_f", "ref_T")}
 EVERYWHERE_NA = {"bound": NA("numerical divergence guard of the engines, not a number of the text")}
 NOT_PID = {name: NA("PID law only (Sec. 1.2, experiments/antiwindup.toml)")
-           for name in ("antiwindup", "Ki", "Tt", "u_min", "u_max")}
+           for name in ("antiwindup", "Ki", "Tt", "Kdz", "u_min", "u_max")}
 SATURATION_ONLY = {name: NA("used by the other actuator models only (Sec. 3.4, 7.2)")
                    for name in ("dz_right", "dz_left", "dz_slope_right", "dz_slope_left", "backlash", "rate", "t_fail")}
 
@@ -374,7 +374,7 @@ HORIZON_10 = "ASSUMPTION: 10 s horizon on every plant (the spec's [experiment].a
 TUNING = ("ASSUMPTION: Ki = Kp/Ti, Ti = 4 Td, Tt = sqrt(Ti Td), Kp = Kv k1, Td = 1/k1 from the text's PD gains "
           "(docs/fidelity.md Sec. 5.1)")
 LIMITS_KNOWN = "ASSUMPTION: the classical schemes are told the actuator limits (docs/fidelity.md Sec. 5.1)"
-PID_INACTIVE = {name: NA("PID law only; inactive in the PD / NN cases") for name in ("antiwindup", "Ki", "Tt")}
+PID_INACTIVE = {name: NA("PID law only; inactive in the PD / NN cases") for name in ("antiwindup", "Ki", "Tt", "Kdz")}
 
 
 def _pid_book(kv: float, k1: float, nj: int, lim: float, lim_cite: str) -> dict[str, Any]:
@@ -382,6 +382,8 @@ def _pid_book(kv: float, k1: float, nj: int, lim: float, lim_cite: str) -> dict[
     ti = 4.0 * td
     return {"Ki": B([kp / ti] * nj, f"Sec. 1.2 (no gains); Kv = {kv}, k1 = {k1} of the text", dev=TUNING),
             "Tt": B(math.sqrt(ti * td), "Sec. 1.2: tracking time constant (no value)", dev=TUNING),
+            "Kdz": B(100.0, "Sec. 1.2: the limited integrator's dead-zone gain, 'sufficiently high' (no value)",
+                     dev="ASSUMPTION: Kdz = 100 1/s (docs/fidelity.md Sec. 5.1)"),
             "u_max": B(lim, lim_cite, dev=LIMITS_KNOWN), "u_min": B(-lim, lim_cite, dev=LIMITS_KNOWN)}
 
 
@@ -398,7 +400,8 @@ AW_GROUPS = {  # group -> (pd case of the text, nn case of the text, overrides, 
     "arm": (BOOK["twolink"]["pd"], BOOK["twolink"]["nn"], {}, 500.0, 10.0, 2, 10.0, "(4.26)"),
     "flex": (FLEX_SINE["pd"], FLEX_SINE["nn"], {}, 12.0, 1.0, 1, 2.5, "(6.47)"),
 }
-ANTIWINDUP_SCHEMES = ("none", "vlpi", "conditional", "limited", "tracking_a", "tracking_b", "modified_tracking")
+ANTIWINDUP_SCHEMES = ("none", "vlpi", "conditional", "limited", "tracking_a", "tracking_b", "modified_tracking",
+                      "vlpi_zero")
 ANTIWINDUP_BOOK: dict[str, dict[str, Any]] = {}
 for _g, (_pd, _nn, _over, _kv, _k1, _nj, _lim, _lc) in AW_GROUPS.items():
     _common = {"t_final": B(10.0, "Secs. 3.5/4.4/6.6 use 20 s / 18 s", dev=HORIZON_10),

@@ -8,9 +8,11 @@ scheme                 command w                                   u_i'
 =====================  ==========================================  ==========================
 ``none``               u_p + u_i                                   Ki e_i
 ``vlpi``               u_p + clamp_e(u_i) (Safaric, Sec. 1.2)      Ki e_i, u_i := clamp_e(u_i)
+``vlpi_zero``          u_p + clamp0_e(u_i) (second reading: the    Ki e_i, u_i := clamp0_e(u_i)
+                       clamp never drives u_i past 0)
 ``conditional``        u_p + u_i                                   0 while saturated and
                                                                    e_i (u_p + u_i) > 0, else Ki e_i
-``limited``            u_p + u_i                                   Ki e_i - dz_c(u_i)/T_t (Fig. 1.3)
+``limited``            u_p + u_i                                   Ki e_i - K_dz dz_c(u_i) (Fig. 1.3)
 ``tracking_a``         sat_c(u_p + u_i)                            Ki e_i + (sat_c(v) - v)/T_t (Fig. 1.4a)
 ``tracking_b``         u_p + u_i                                   Ki e_i - dz_c(v)/T_t (Fig. 1.4b)
 ``modified_tracking``  sat_c(u_p + u_i)                            Ki e_i + (sat_c(v') - v')/T_t,
@@ -30,7 +32,7 @@ from . import law_brunovsky, law_lagrange
 from ._base import Errors, Field, PlantParams, Signal, length, per_joint
 from .linalg import Vec
 
-ANTIWINDUP = ("none", "vlpi", "conditional", "limited", "tracking_a", "tracking_b", "modified_tracking")
+ANTIWINDUP = ("none", "vlpi", "conditional", "limited", "tracking_a", "tracking_b", "modified_tracking", "vlpi_zero")
 """Anti-windup schemes of Sec. 1.2 (``sx_antiwindup_kind``)."""
 
 NAME = "pid"
@@ -44,6 +46,8 @@ FIELDS: tuple[Field, ...] = (
     Field("Tt", 1.0, "tracking time constant T_t (Figs. 1.3-1.5)"),
     Field("u_min", -5.0, "the controller's model of the command range (3.31)"),
     Field("u_max", 5.0, ""),
+    Field("Kdz", 100.0, "dead-zone gain of the limited integrator (Fig. 1.3), 'sufficiently high' "
+          "(Sec. 1.2; docs/fidelity.md 5.1), 1/s"),
 )
 """Its own fields of the ``controller`` table (``sx_controller_params``)."""
 SIGNALS: tuple[Signal, ...] = (Signal("u_i", "controller", per_joint("u_i"), "N·m",
@@ -66,6 +70,9 @@ def validate(c: Any, key: str, nj: int) -> Errors:
         errs.append(([f"{key}.Ki"], f"{key}.Ki must be >= 0, got {list(c.Ki)!r}"))
     if not (c.Tt > 0 and math.isfinite(c.Tt)):
         errs.append(([f"{key}.Tt"], f"{key}.Tt (tracking time constant) must be > 0, got {c.Tt!r}"))
+    if c.antiwindup == "limited" and not (c.Kdz > 0 and math.isfinite(c.Kdz)):
+        errs.append(([f"{key}.Kdz"], f"{key}.Kdz (dead-zone gain of the limited integrator) must be > 0, "
+                     f"got {c.Kdz!r}"))
     if not c.u_min < c.u_max:
         errs.append(([f"{key}.u_min", f"{key}.u_max"],
                      f"{key}.u_min must be < {key}.u_max, got {c.u_min!r} >= {c.u_max!r}"))
@@ -130,6 +137,20 @@ def output(p: Any, plant: object, x: Vec, ref: Vec, xc: Vec) -> dict[str, object
             elif ei < 0.0 and c.u_min - up > ui:
                 ui = c.u_min - up
             w_out[j] = up + ui
+        elif aw == "vlpi_zero":  # the same limit; the clamp never drives u_i past 0 (the same comparisons as C)
+            if ei > 0.0 and c.u_max - up < ui:
+                lim = c.u_max - up
+                if lim < 0.0:
+                    lim = 0.0
+                if ui > lim:
+                    ui = lim
+            elif ei < 0.0 and c.u_min - up > ui:
+                lim = c.u_min - up
+                if lim > 0.0:
+                    lim = 0.0
+                if ui < lim:
+                    ui = lim
+            w_out[j] = up + ui
         elif aw == "conditional":
             v = up + ui
             if (v > c.u_max or v < c.u_min) and ei * v > 0.0:
@@ -154,10 +175,10 @@ def rhs(p: Any, held: Vec, xc: Vec) -> Vec:
     for j in range(nj):
         rate, up, ui = held[j], held[nj + j], xc[j]
         it = 1.0 / c.Tt
-        if aw in ("none", "vlpi", "conditional"):
+        if aw in ("none", "vlpi", "vlpi_zero", "conditional"):
             out[j] = rate
         elif aw == "limited":  # Fig. 1.3
-            out[j] = rate - it * dz_c(p, ui)
+            out[j] = rate - c.Kdz * dz_c(p, ui)
         elif aw == "tracking_a":  # Fig. 1.4a
             v = up + ui
             out[j] = rate + it * (sat_c(p, v) - v)
@@ -172,7 +193,7 @@ def rhs(p: Any, held: Vec, xc: Vec) -> Vec:
 
 def commit(p: Any, held: Vec, xc: Vec) -> Vec:
     """VLPI: the integrator takes the clamped value the output used (before the RK4 step)."""
-    if p.controller.antiwindup != "vlpi":
+    if p.controller.antiwindup not in ("vlpi", "vlpi_zero"):
         return xc
     nj = p.nj
     return [held[2 * nj + j] for j in range(nj)]
