@@ -131,6 +131,96 @@ def test_back_calculation_matches_a_continuous_time_oracle() -> None:
     np.testing.assert_allclose(_c0(r.signals["u_i"]), uis, rtol=0, atol=1e-9)
 
 
+def _scheme_oracle(p: params.Params, n: int) -> tuple[np.ndarray, np.ndarray]:
+    """Continuous-time pendulum (3.30) + the limited integrator (Fig. 1.3) or VLPI's second reading.
+
+    Written from the equations (docs/fidelity.md 5.1), not from the engines, for a step without model:
+    u_p = (-(k1 e2) - Kv (k1 e1 + e2))/g (3.9) with fhat = 0, tau = sat(u_p + u_i) (1.1);
+    ``limited``: u_i' = Ki (y_d - y) - Kdz dz_c(u_i), dz_c(v) = v - sat_c(v), solved by solve_ivp
+    through the dead zone's kink;  ``vlpi_zero``: at each sample u_i is clamped to the variable limit
+    u_max - u_p (e > 0) / u_min - u_p (e < 0) but never moved past 0, then u_i' = Ki (y_d - y).
+    u_p, y_d - y and tau are held over the sample.
+    """
+    c, pe, a = p.controller, p.pendulum, p.actuator
+    assert not c.fhat and p.reference.kind == "step" and a.slope == 1.0
+    k1, Kv, Ki = c.lam[0], c.Kv[0], c.Ki[0]
+    yd = p.reference.amp[0]
+    y = np.array([p.x0[0], p.x0[1], 0.0])
+    xs, uis = np.empty((n, 2)), np.empty(n)
+    for k in range(n):
+        e1, e2 = y[0] - yd, y[1]
+        up = (-(k1 * e2) - Kv * (k1 * e1 + e2)) / pe.g
+        ei = -e1
+        if c.antiwindup == "vlpi_zero":
+            if ei > 0 and y[2] > c.u_max - up:  # down to the limit, but not below min(u_i, 0)
+                y[2] = max(c.u_max - up, min(y[2], 0.0))
+            elif ei < 0 and y[2] < c.u_min - up:  # up to the limit, but not above max(u_i, 0)
+                y[2] = min(c.u_min - up, max(y[2], 0.0))
+        xs[k], uis[k] = y[:2], y[2]
+        tau = min(max(up + y[2], a.tau_min), a.tau_max)
+
+        def f(_t: float, z: np.ndarray, tau: float = tau, ei: float = ei) -> list[float]:
+            zi = z[2]
+            dz = zi - c.u_max if zi > c.u_max else (zi - c.u_min if zi < c.u_min else 0.0)
+            leak = c.Kdz * dz if c.antiwindup == "limited" else 0.0
+            return [z[1], -pe.a * z[0] ** 3 - pe.b * z[1] + pe.g * tau, Ki * ei - leak]
+
+        sol = solve_ivp(f, (k * p.dt, (k + 1) * p.dt), y, method="DOP853", rtol=1e-11, atol=1e-12)
+        y = sol.y[:, -1]
+    return xs, uis
+
+
+@pytest.mark.parametrize("kdz", [1.0, 100.0])
+def test_limited_integrator_gain_matches_a_continuous_time_oracle(kdz: float) -> None:
+    """Fig. 1.3 with its own dead-zone gain (Sec. 1.2: 'sufficiently high'); the windup step of 3 s."""
+    require_core()
+    p = _case("step_limited", t_final=3.0)
+    p.controller.Kdz = kdz
+    r = simulate(p, weights_for(p, 0), "c")
+    xs, uis = _scheme_oracle(p, r.n)
+    ui = _c0(r.signals["u_i"])
+    assert np.max(ui) > p.controller.u_max  # the dead zone is entered: the gain matters
+    # one RK4 step per sample across the dead zone's kink, which u_i crosses every sample while it
+    # rides the limit (measured max |u_i - oracle|: 2.3e-7 at Kdz = 1, 2.2e-5 at 100; x: 1.1e-8)
+    tol = 1e-6 if kdz == 1.0 else 1e-4
+    np.testing.assert_allclose(r.signals["x"], xs, rtol=0, atol=tol)
+    np.testing.assert_allclose(ui, uis, rtol=0, atol=tol)
+    # and the gain is what is tested: the oracle at the old 1/Tt is far off
+    q = _case("step_limited", t_final=3.0)
+    q.controller.Kdz = 1.0 / q.controller.Tt if kdz != 1.0 / q.controller.Tt else 10.0
+    _, uis_other = _scheme_oracle(q, r.n)
+    assert np.max(np.abs(ui - uis_other)) > 100 * tol
+
+
+def test_limited_integrator_high_gain_holds_u_i_near_the_limit() -> None:
+    """At Kdz = 100 the integrator overshoots the limit 3 by < 0.1 and the step by less than at 1/s
+    (measured, 10 s: max u_i 4.47 -> 3.06, overshoot 0.0327 -> 0.0122 rad)."""
+    require_core()
+    out = {}
+    for kdz in (1.0, 100.0):
+        p = _case("step_limited")
+        p.controller.Kdz = kdz
+        r = simulate(p, weights_for(p, 0), "c")
+        out[kdz] = (float(np.max(_c0(r.signals["u_i"]))), _overshoot(p, r.signals["x"][:, 0]))
+    assert out[1.0][0] > 4.0 and out[100.0][0] < p.controller.u_max + 0.1, out
+    assert out[100.0][1] < 0.5 * out[1.0][1], out
+
+
+def test_vlpi_zero_matches_a_continuous_time_oracle() -> None:
+    """VLPI's second reading: the oracle's clamp is written independently (max/min of the bounds)."""
+    require_core()
+    p = _case("step_vlpi_zero", t_final=3.0)
+    r = simulate(p, weights_for(p, 0), "c")
+    xs, uis = _scheme_oracle(p, r.n)
+    np.testing.assert_allclose(r.signals["x"], xs, rtol=0, atol=1e-9)
+    np.testing.assert_allclose(_c0(r.signals["u_i"]), uis, rtol=0, atol=1e-9)
+    # the literal reading drives u_i to -13 on this step (u_max - u_p with u_p far past the limit);
+    # the second never leaves [0, ...) from u_i(0) = 0 on a positive step
+    lit = simulate(_case("step_vlpi", t_final=3.0), weights_for(p, 0), "c")
+    assert np.min(_c0(lit.signals["u_i"])) < -10.0
+    assert np.min(uis) >= 0.0
+
+
 def test_vlpi_keeps_the_variable_limit() -> None:
     """Sec. 1.2 steps 3-4: while e > 0 the command never exceeds u_max, while e < 0 never below u_min."""
     require_core()
