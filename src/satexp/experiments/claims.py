@@ -115,12 +115,19 @@ def linear_max_re(p: Params) -> float:
     """Largest real part of the linearised closed loop of ``p`` (PD + K_F, no saturation, no NN) [1/s].
 
     The Brunovsky law's feedback is u_bar = -(Kv lam1 / g) q_r - ((Kv + lam1 - d)/g) q_r' ((3.4),
-    (3.9) with fhat = -d q_r'); the fast loop u_F = -K_F zeta (6.30) with zeta measured as Sec. 6.2
+    (3.9) with fhat = -d q_r'); the text's form (6.16) (``controller.law = "lagrange"``) gives
+    u_bar = -(Kv + D_r) lam q_r - (Kv + M_r lam) q_r'; the fast loop u_F = -K_F zeta (6.30) with zeta measured as Sec. 6.2
     defines it.  Reduced model: the slow loop and A_S / eps (6.32).  Coupled arm: (6.45) with both.
     """
     f, fl = p.flexible, p.fast
-    kp = p.controller.Kv[0] * p.controller.lam[0] / f.g
-    kd = (p.controller.Kv[0] + p.controller.lam[0] - f.d) / f.g
+    kv, lam = p.controller.Kv[0], p.controller.lam[0]
+    if p.controller.law == "lagrange":  # the text's form (6.16): w = fhat + Kv r, r = e' + lam e, e = -q_r
+        # fhat = M_r (q_d'' + lam e') + D_r (q_d' + lam e) (6.15), M_r = 1/g, D_r = d/g
+        mr, dr = (1.0 / f.g, f.d / f.g) if p.controller.fhat else (0.0, 0.0)
+        kp, kd = (kv + dr) * lam, kv + mr * lam
+    else:
+        kp = kv * lam / f.g
+        kd = (kv + lam - f.d) / f.g
     KF = np.array(fl.KF) if fl.on else np.zeros(4)
     AF, BF = np.array(f.AF).reshape(4, 4), np.array(f.BF)
     if p.plant == "flexible":
