@@ -30,7 +30,11 @@ SEEDS: list[int | str] = [0, 1, 2, 3, 4, "appendix"]
 # SHORT_T seconds here (past the lock-in-place failure of experiments/actuators.toml).
 ONE_SEED = ("antiwindup", "actuators")
 SHORT_T = 6.0
-CASE_SEEDS = [(e, c, s) for e, c in CASES for s in (SEEDS[:1] if e in ONE_SEED else SEEDS)]
+# Long-horizon cases (pd_arm_long, 300 s: issue 15) differ from their parent only in the horizon;
+# the reference engine runs them over the first LONG_T seconds, one seed (~70 s per seed in full).
+LONG_T, LONG_OVER = 20.0, 60.0
+LONG = {(e, c) for e, c in CASES if load_experiment(e).resolve(cases=[c])[c].t_final > LONG_OVER}
+CASE_SEEDS = [(e, c, s) for e, c in CASES for s in (SEEDS[:1] if e in ONE_SEED or (e, c) in LONG else SEEDS)]
 
 
 @pytest.mark.parametrize(("exp", "name", "seed"), CASE_SEEDS, ids=[f"{e}-{c}-{s}" for e, c, s in CASE_SEEDS])
@@ -39,6 +43,8 @@ def test_c_matches_reference(exp: str, name: str, seed: int | str) -> None:
     p = case(exp, name)
     if exp in ONE_SEED:
         p.t_final = min(p.t_final, SHORT_T)
+    if (exp, name) in LONG:
+        p.t_final = LONG_T
     w = weights_for(p, seed)
     c = simulate(p, w, "c")
     py = simulate(p, w, "python")
