@@ -57,6 +57,9 @@ def test_metrics_match_numpy(plant: str) -> None:
         assert m[f"tau{j + 1}_sat_frac"] == pytest.approx(at[:, j].mean())
         assert m[f"tau{j + 1}_sq_int"] == pytest.approx(np.trapezoid(tau[:, j] ** 2, t), rel=1e-12)
         assert m[f"u{j + 1}_sq_int"] == pytest.approx(np.trapezoid(u[:, j] ** 2, t), rel=1e-12)
+        col = [float(v) for v in u[:, j]]
+        assert m[f"u{j + 1}_tv"] == pytest.approx(sum(abs(b - a) for a, b in zip(col, col[1:])), rel=1e-12)
+    assert m["u_tv"] == pytest.approx(sum(m[f"u{j + 1}_tv"] for j in range(u.shape[1])), rel=1e-15)
     assert m["sat_frac"] == pytest.approx(at.any(axis=1).mean())
     # with a wide u (sigma 3 against limits of 2.5..10) some but not all samples saturate
     assert 0 < m["sat_frac"] < 1 or plant == "twolink"
@@ -94,6 +97,10 @@ def test_known_values() -> None:
     assert m["tau1_sat_frac"] == 1.0 and m["sat_frac"] == 1.0
     assert m["u1_sq_int"] == pytest.approx(4.0 * 20.0)
     assert m["tau1_sq_int"] == pytest.approx(25.0 * 20.0)
+    assert m["u1_tv"] == 0.0  # a constant command has no variation
+    # 20 periods of 2 sin(2 pi t), sampled at its peaks: total variation 4 A per period
+    sig["u"] = 2.0 * np.sin(2 * np.pi * t)
+    assert case_metrics(p, SimResult(t=t, signals=sig))["u_tv"] == pytest.approx(4 * 2.0 * 20, rel=1e-9)
 
 
 def test_at_limit_tolerance_and_slope() -> None:
@@ -112,3 +119,4 @@ def test_empty_and_partial_runs() -> None:
     p, r = synthetic("pendulum", n=1)
     m = case_metrics(p, r)
     assert m["u1_sq_int"] == 0.0 and m["e1_max"] == abs(r.signals["e"][0, 0])
+    assert m["u1_tv"] == 0.0 and m["u_tv"] == 0.0

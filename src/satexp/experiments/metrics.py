@@ -209,9 +209,14 @@ def case_metrics(p: Params, res: SimResult, labels: dict[str, tuple[str, ...]] |
             s_j = math.copysign(1.0, p.reference.amp[j] - p.x0[j])
             ov.append(float(np.max(s_j * (x[:, j] - p.reference.amp[j]))) if n else math.nan)
         m["overshoot"] = max(ov)
+    u_tv = 0.0
     for j, lab in enumerate(labels["u"]):
         with np.errstate(over="ignore"):
             m[f"{lab}_sq_int"] = trapezoid(u[:, j] ** 2, t)
+            tv = float(np.sum(np.abs(np.diff(u[:, j])))) if n > 1 else 0.0
+        m[f"{lab}_tv"] = tv
+        u_tv += tv
+    m["u_tv"] = u_tv  # issue 15 item 4: the control effort's total variation sum_k |u_k - u_{k-1}|
 
     m.update(feasibility(p, sig.get("tau_needed", np.zeros((0, p.nj)))))
 
