@@ -70,6 +70,12 @@ def test_best_overrides_reproduce_the_best_trial(tmp_path: Path, capsys: pytest.
     assert r.holdout is not None and r.baseline is not None and len(r.holdout.values) == 3
     assert r.holdout.ci95_lo <= r.holdout.mean <= r.holdout.ci95_hi
     assert r.holdout.mean == pytest.approx(sum(r.holdout.values) / 3)
+    # the report's hook reads the finished study back without running anything; no study: None
+    from satexp.optimize import tuned_overrides
+    same = dict(overrides=TINY, train_seeds=[0, 1], holdout_seeds=[2, 3, 4])
+    assert tuned_overrides("pendulum", "nn", runs_dir=tmp_path, **same) == r.overrides
+    assert tuned_overrides("pendulum", "pd", runs_dir=tmp_path, **same) is None
+    assert tuned_overrides("pendulum", "nn", runs_dir=tmp_path, sampler_seed=1, **same) is None
 
 
 def test_a_diverged_trial_is_recorded_as_the_worst_value(tmp_path: Path) -> None:

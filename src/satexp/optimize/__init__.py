@@ -41,3 +41,54 @@ def set_texts(overrides: Iterable[str] | Mapping[str, Any]) -> list[str]:
     if isinstance(overrides, str):
         return [overrides]
     return [str(o) for o in overrides]
+
+
+def tuned_overrides(experiment: str, case: str, runs_dir: Any = None, overrides: Any = (),
+                    sampler_seed: int = 0, engine: str = "c", train_seeds: list[int] | None = None,
+                    holdout_seeds: list[int] | None = None, objective: str | None = None,
+                    batch: int | None = None) -> list[str] | None:
+    """The ``--set`` lines of a finished study's best parameters, without running anything.
+
+    The study is the one ``satexp tune EXP --case CASE`` (with these overrides, sampler seed and
+    engine, the spec's objective and seeds) creates; its ``result.json`` is written when the study
+    finishes.  Used by the report (:mod:`satexp.report.adapter`).
+
+    Parameters
+    ----------
+    experiment, case : str
+    runs_dir : path, optional
+        Default ``$SATEXP_RUNS_DIR`` or ``./runs``.
+    overrides : iterable of str, or mapping
+        The ``--set`` overrides the study was run with.
+    sampler_seed : int
+    engine : {"c", "python"}
+    train_seeds, holdout_seeds, objective, batch : optional
+        As :func:`satexp.tune` (default: the spec's); they are part of the study's identity.
+
+    Returns
+    -------
+    list of str or None
+        None when no finished study exists.
+
+    Raises
+    ------
+    SatexpError
+        Unknown experiment or case, no search space (one line).
+    """
+    import json
+    from pathlib import Path
+
+    from .. import runs
+    from ..experiments import load_experiment
+    from .tune import BATCH, RESULT, plan
+
+    spec = load_experiment(experiment)
+    pl = plan(spec, case, set_texts(overrides), train_seeds=train_seeds, holdout_seeds=holdout_seeds,
+              objective=objective, sampler_seed=sampler_seed, batch=BATCH if batch is None else batch,
+              engine=engine)
+    rd = Path(runs_dir) if runs_dir is not None else runs.runs_dir_default()
+    f = rd / pl.study_id / RESULT
+    if not f.is_file():
+        return None
+    sets = json.loads(f.read_text(encoding="utf-8")).get("overrides") or []
+    return [str(s) for s in sets] or None
