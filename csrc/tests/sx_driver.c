@@ -187,7 +187,7 @@ int main(void)
         for (law = 1; sx_law_lookup(law); law++) {
             const sx_law_ops *lw = sx_law_lookup(law);
             if (!lw->example) continue;
-            for (aw = SX_AW_NONE; aw <= SX_AW_MODIFIED_TRACKING; aw++) {
+            for (aw = SX_AW_NONE; aw <= SX_AW_VLPI_ZERO; aw++) { /* SX_AW_VLPI_ZERO: the last scheme */
                 for (pl = 1; sx_plant_lookup(pl); pl++) {
                     if (sx_plant_lookup(pl)->nfast) continue;
                     defaults(&p, pl, 0);
