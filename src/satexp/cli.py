@@ -971,6 +971,27 @@ def cmd_claims(args: argparse.Namespace) -> int:
     return EXIT_OK
 
 
+def cmd_verdicts(args: argparse.Namespace) -> int:
+    """``satexp verdicts``: the tuned comparison table of issue 15 between markers in docs/fidelity.md."""
+    from pathlib import Path
+
+    from .optimize import verdicts as vd
+
+    doc = Path(args.doc) if args.doc is not None else _checkout_fidelity()
+    if doc is None:
+        raise SatexpError("no docs/fidelity.md next to this satexp (an installed package); give --doc FILE")
+    rd = Path(args.runs_dir)
+    if args.check:
+        if vd.current(doc) != vd.render(rd):
+            print(f"{doc}: the verdicts table is out of date; run `satexp verdicts`", file=sys.stderr)
+            return EXIT_FAILED
+        print(f"{doc}: the verdicts table is up to date")
+        return EXIT_OK
+    vd.verdicts(args.rows, rd, doc, workers=args.workers, trials=args.trials, overrides=args.set or [])
+    print(f"written into {doc}")
+    return EXIT_OK
+
+
 # ---------------------------------------------------------------- Ch. 5 today: FMU and real-time loop
 def cmd_fmu(args: argparse.Namespace) -> int:
     """``satexp fmu pendulum --case nn``: an FMI 2.0 co-simulation FMU of one case, compiled now."""
@@ -1205,6 +1226,21 @@ def build_parser() -> argparse.ArgumentParser:
                         "of the checkout satexp runs from; an installed satexp prints the table)")
     p.add_argument("--check", action="store_true", help="only check that the table in FILE is current")
     p.set_defaults(func=cmd_claims)
+
+    p = sub.add_parser("verdicts", help="the tuned comparison table (issue 15): tune, hold-out, floor, ratios",
+                       formatter_class=fmt,
+                       epilog="examples:\n  satexp verdicts --rows pendulum   # tune (resumable) + floor, write the table\n"
+                              "  satexp verdicts                  # rewrite the table from the stored rows\n"
+                              "  satexp verdicts --check          # exit 1 if the table in the doc is stale")
+    p.add_argument("--rows", action="append", metavar="ROW",
+                   help="compute (or resume) this comparison; repeatable (see satexp.optimize.verdicts.COMPARISONS)")
+    p.add_argument("--doc", default=None, metavar="FILE", help="Markdown file (default: docs/fidelity.md of the checkout)")
+    p.add_argument("--check", action="store_true", help="only check the table in FILE against the stored rows")
+    p.add_argument("--workers", type=int, metavar="N", help="worker processes of the trials")
+    p.add_argument("--trials", type=int, metavar="N", help=argparse.SUPPRESS)
+    p.add_argument("--set", action="append", metavar="KEY=VALUE", help=argparse.SUPPRESS)
+    _runs_dir_arg(p)
+    p.set_defaults(func=cmd_verdicts)
 
     p = sub.add_parser("export", help="export a run's signals as CSV or Parquet", formatter_class=fmt,
                        epilog="example:\n  satexp export latest --format parquet")

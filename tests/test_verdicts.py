@@ -1,0 +1,53 @@
+"""satexp verdicts (issue 15 item 5): a tiny row end to end -- studies, hold-out, floor, table, --check.
+
+The floor is the least squared position error of any input inside the limits for the same problem,
+so no controller's held-out e_rms may lie below it (an independent bound: the controllers run on the
+simulator, the floor is IPOPT's solution of the discretised problem)."""
+
+from __future__ import annotations
+
+import json
+from pathlib import Path
+
+import pytest
+
+pytest.importorskip("optuna")
+pytest.importorskip("casadi")
+
+from satexp.cli import main  # noqa: E402
+from satexp.optimize import verdicts as vd  # noqa: E402
+
+
+def test_a_tiny_row_is_generated_checked_and_bounded_by_the_floor(tmp_path: Path) -> None:
+    doc = tmp_path / "fidelity.md"
+    doc.write_text("# doc\n\n" + vd.BEGIN + "\nold\n" + vd.END + "\n", encoding="utf-8")
+    runs = tmp_path / "runs"
+    args = ["verdicts", "--runs-dir", str(runs), "--doc", str(doc)]
+    assert main(args + ["--check"]) == 1  # stale: the old text
+    assert main(args + ["--rows", "pendulum", "--trials", "3", "--set", "t_final=1", "--workers", "1"]) == 0
+    assert main(args + ["--check"]) == 0
+    row = json.loads((runs / "verdicts" / "pendulum.json").read_text())
+    fl = row["floor"]["e_rms"]
+    assert fl > 0
+    for c in ("pd", "nn"):
+        d = row["controllers"][c]
+        assert d["trials"] == 3
+        for k in ("text", "tuned"):
+            assert d[k]["mean"] >= fl * (1 - 1e-6), (c, k, d[k]["mean"], fl)
+            assert d[k]["ci95_lo"] <= d[k]["mean"] <= d[k]["ci95_hi"]
+    # PD has no random weights (held-out = training value): trial 0 is the text's gains, so tuned <= text
+    pd = row["controllers"]["pd"]
+    assert pd["tuned"]["mean"] <= pd["text"]["mean"] * (1 + 1e-12)
+    text = doc.read_text()
+    assert "| pendulum | pd |" in text and "Not generated yet: twolink" in text
+    # the table is a pure function of the stored rows: edit a cell and --check fails
+    doc.write_text(text.replace("| pendulum | pd |", "| pendulum | PD |"), encoding="utf-8")
+    assert main(args + ["--check"]) == 1
+
+
+def test_unknown_row_is_one_line(tmp_path: Path, capsys: pytest.CaptureFixture[str]) -> None:
+    doc = tmp_path / "f.md"
+    doc.write_text("x\n", encoding="utf-8")
+    rc = main(["verdicts", "--rows", "nope", "--runs-dir", str(tmp_path), "--doc", str(doc)])
+    err = capsys.readouterr().err.strip()
+    assert rc != 0 and "nope" in err and "\n" not in err
