@@ -247,6 +247,8 @@ def _params(p: Params) -> list[Var]:
         for j in range(nj):
             rows.append((f"controller.Ki[{j + 1}]", f"p->controller.Ki[{j}]", "integral gain (Sec. 1.2)", 0.0, False))
         rows.append(("controller.Tt", "p->controller.Tt", "tracking time constant T_t (Sec. 1.2)", 0.0, True))
+        rows.append(("controller.Kdz", "p->controller.Kdz", "dead-zone gain of the limited integrator (Fig. 1.3)",
+                     0.0, True))
     rows.append(("nn.S", "p->nn.S", "learning rate S (3.18)/(4.15)/(6.23)", 0.0, False))
     rows.append(("nn.k", "p->nn.k", "e-modification gain k (3.18)/(4.15)/(6.23)", 0.0, False))
     if p.nfast:
