@@ -45,7 +45,7 @@ static int check(const sx_params *p, const sx_plant_ops *plant)
         if (!isfinite(c->Ki[j]) || !(c->Ki[j] >= 0.0)) return SX_E_PARAM;
     if (!isfinite(c->Tt) || !(c->Tt > 0.0)) return SX_E_PARAM;
     if (!isfinite(c->u_min) || !isfinite(c->u_max) || !(c->u_min < c->u_max)) return SX_E_PARAM;
-    if (c->antiwindup == SX_AW_LIMITED && (!isfinite(c->Kdz) || !(c->Kdz > 0.0))) return SX_E_PARAM;
+    if (!isfinite(c->Kdz) || !(c->Kdz > 0.0)) return SX_E_PARAM;
     switch (c->antiwindup) {
     case SX_AW_NONE:
     case SX_AW_VLPI:

@@ -351,6 +351,21 @@ FLEX_ACCEL["nn"] = {
 
 FLEX_ACCEL["pd_arm"] = {**FLEX_ACCEL["pd"], **ARM_645}
 FLEX_ACCEL["nn_arm"] = {**FLEX_ACCEL["nn"], **ARM_645}
+# issue 15: the arm with the text's own law form and Appendix A's K_F; the limit cycle over 300 s; the
+# fast robust term (6.34) alone
+FLEX_SINE["pd_arm_616"] = {
+    **FLEX_SINE["pd_arm"],
+    "law": B("lagrange", "(6.12)-(6.16): e = q_d - q, r = e' + Lambda e, w = f^ - v_R + K_v r"),
+    "lam": B([1.0], "Sec. 6.6.1: Lambda = 1 (6.13)"),
+    "KF": B(APPENDIX_KF, "Appendix A: KpF, KdF"),
+}
+FLEX_SINE["pd_arm_long"] = {**FLEX_SINE["pd_arm"], "t_final": B(
+    300.0, "Appendix A: tfinal 18", dev="ASSUMPTION: 300 s, the limit cycle's envelope levels off (issue 15)")}
+FLEX_ACCEL["pd_arm_fast_robust"] = {
+    **FLEX_ACCEL["pd_arm"],
+    "robust_F": B(True, "(6.34) with eps_M = 1 (6.51)"),
+    "epsM": B(1.0, "(6.51): eps_M = 1"),
+}
 
 BOOK: dict[str, dict[str, dict[str, Any]]] = {
     "pendulum": {

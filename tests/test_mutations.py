@@ -135,8 +135,8 @@ def test_conditional_integrator_freezes_at_the_lower_limit_too(engine: str) -> N
 
 @pytest.mark.parametrize("engine", ENGINES)
 def test_limited_integrator_with_tt_not_one(engine: str) -> None:
-    """Mutation 2.  Fig. 1.3: u' = Ki e_i - dz_c(u)/Tt, with Tt = 0.25 (so 1/Tt = 4 is visible)."""
-    p, r = _case("step_limited", engine, **{"controller.Tt": 0.25, "controller.u_max": 1.0,
+    """Mutation 2.  Fig. 1.3: u' = Ki e_i - Kdz dz_c(u), with Kdz = 4 = 1/Tt (Tt = 0.25, the closed form's)."""
+    p, r = _case("step_limited", engine, **{"controller.Tt": 0.25, "controller.Kdz": 4.0, "controller.u_max": 1.0,
                                             "controller.u_min": -1.0})
     n, sat = _check_back_calculation(p, r, np.zeros(r.n))
     assert n > 0.95 * (r.n - 1) and sat >= 50, (n, sat)

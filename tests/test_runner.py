@@ -62,7 +62,8 @@ def test_run_directory_contents(tmp_path: Path, capsys: pytest.CaptureFixture[st
     assert not (d / f"{d.name}.rrd").exists()  # --no-record
     spec = json.loads((d / "spec.json").read_text())
     assert spec["experiment"] == "flexible_sine" and spec["seed"] == 0 and spec["engine"] == "c"
-    assert set(spec["cases"]) == {"pd", "nn", "pd_appendix", "nn_appendix", "pd_arm", "nn_arm"}
+    assert set(spec["cases"]) == {"pd", "nn", "pd_appendix", "nn_appendix", "pd_arm", "nn_arm",
+                                 "pd_arm_616", "pd_arm_long"}
     sig = load_npz(d / "signals.npz")
     for case, cd in spec["cases"].items():
         p = from_dict(cd["params"])

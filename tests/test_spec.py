@@ -122,7 +122,8 @@ def test_flexible_specs_follow_the_text() -> None:
     app = base("flexible_appendix")
     assert s["pd_appendix"].fast.KF == app.fast.KF and s["pd_appendix"].controller.Kv == app.controller.Kv
     assert s["nn_appendix"].nn.on and s["nn_appendix"].nnf.on
-    assert all(p.t_final == 18.0 for p in s.values())
+    assert all(p.t_final == 18.0 for n, p in s.items() if n != "pd_arm_long")
+    assert s["pd_arm_long"].t_final >= 300.0  # issue 15: the limit cycle's envelope levels off after ~250 s
 
     spec = load_spec(EXPERIMENTS / "flexible_accel.toml")
     a = spec.resolve()

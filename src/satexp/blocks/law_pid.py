@@ -70,7 +70,7 @@ def validate(c: Any, key: str, nj: int) -> Errors:
         errs.append(([f"{key}.Ki"], f"{key}.Ki must be >= 0, got {list(c.Ki)!r}"))
     if not (c.Tt > 0 and math.isfinite(c.Tt)):
         errs.append(([f"{key}.Tt"], f"{key}.Tt (tracking time constant) must be > 0, got {c.Tt!r}"))
-    if c.antiwindup == "limited" and not (c.Kdz > 0 and math.isfinite(c.Kdz)):
+    if not (c.Kdz > 0 and math.isfinite(c.Kdz)):
         errs.append(([f"{key}.Kdz"], f"{key}.Kdz (dead-zone gain of the limited integrator) must be > 0, "
                      f"got {c.Kdz!r}"))
     if not c.u_min < c.u_max:
