@@ -37,7 +37,7 @@ def one_line_error(capsys: pytest.CaptureFixture[str], *words: str) -> str:
 def test_list_shows_experiments_cases_and_figures(capsys: pytest.CaptureFixture[str]) -> None:
     assert cli.main(["list"]) == 0
     out = capsys.readouterr().out
-    for name in ("pendulum", "twolink", "flexible_sine", "flexible_accel", "open_loop", "nn_appendix"):
+    for name in ("pendulum", "twolink", "flexible_sine", "flexible_accel", "open_loop", "pd_arm"):
         assert name in out
     # compact: a line per experiment, never the 240-line, 190-column table of every case and figure
     lines = out.splitlines()
