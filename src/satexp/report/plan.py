@@ -250,7 +250,7 @@ def sweeps(t_final: dict[str, float], user_sets: tuple[str, ...], gain_study: bo
     for ch in CHAPTERS:
         cases = [ch.pd, ch.nn] + (list(ch.arm) if ch.arm else []) + [c for _, a, b in ch.extra for c in (a, b)]
         out.append(SweepDef(f"claim-{ch.claim}", ch.experiment, tuple(cases), (), user_sets))
-        if ch.aw_group:
+        if ch.aw_group and ch.experiment in t_final:  # only the chapters asked for have a horizon
             aw = tuple(f"{ch.aw_group}_{s}" for s in ("pd", "nn", *AW_SCHEMES))
             out.append(SweepDef(f"aw-{ch.claim}", "antiwindup", aw, (),
                                 (f"t_final={t_final[ch.experiment]!r}",) + user_sets))
