@@ -155,7 +155,9 @@ def render(runs_dir: Path) -> str:
         lines += ["", "**Partial table.** Not generated yet: "
                   + ", ".join(f"{c.row} (≈ {c.est_min:g} min)" for c in missing)
                   + f"; ≈ {est:g} min on 2 cores in all (`satexp verdicts --rows ROW`, resumable). "
-                  "The actuator models have no `[tune]` spaces yet."]
+                  "The arm rows (flexible_sine-arm, flexible_accel-arm) also need `[tune.space.pd_arm]` / "
+                  "`[tune.space.nn_arm]` tables in their specs (none yet; flexible_accel has no `[tune]` at "
+                  "all); the actuator models have no `[tune]` spaces yet."]
     lines += ["", END]
     return "\n".join(lines)
 
