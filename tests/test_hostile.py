@@ -105,6 +105,15 @@ def children(pid: int) -> list[int]:
     return out
 
 
+def is_pool_worker(pid: int) -> bool:
+    """A forked pool worker runs the same interpreter as the sweep; other children (the version probes of
+    ``envinfo.prefetch``: ``git``, ``cc --version``) are not what the out-of-memory killer is simulated on."""
+    try:
+        return Path(f"/proc/{pid}/exe").resolve() == Path(sys.executable).resolve()
+    except OSError:
+        return False
+
+
 def gone(pid: int) -> bool:
     """The process has exited (a zombie waiting for its reaper counts as gone)."""
     try:
@@ -409,7 +418,7 @@ def _sweep_with_kills(rd: Path, n_kills: int, seeds: str = "0:60") -> tuple[subp
     t_kill = time.monotonic()
     while len(killed) < n_kills and p.poll() is None:
         time.sleep(RNG.uniform(0.0, 0.3))
-        kids = [k for k in children(p.pid) if k not in killed and not gone(k)]
+        kids = [k for k in children(p.pid) if k not in killed and not gone(k) and is_pool_worker(k)]
         if kids:
             k = RNG.choice(kids)
             try:

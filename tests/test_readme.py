@@ -37,6 +37,11 @@ from conftest import require_core
 ROOT = Path(__file__).resolve().parents[1]
 README = ROOT / "README.md"
 NOT_RUN = {"make": "the build this test runs in", "make test": "the test suite this test is part of"}
+UNDER_ASAN = "libasan" in os.environ.get("LD_PRELOAD", "")
+NEEDS_IPOPT = ("satexp floor", "satexp report")
+"""Commands that load CasADi's IPOPT plugin (the floor, and the report's floor column): under the ASan runtime of
+``make sanitize`` that plugin cannot be loaded (RTLD_DEEPBIND, google/sanitizers#611), so there -- and only there --
+they are left out, as tests/test_floor.py is; ``make test`` runs them."""
 
 
 @dataclass
@@ -179,6 +184,8 @@ def test_every_readme_command_and_snippet_in_order(tmp_path: Path) -> None:
             for cmd in commands(sn):
                 bare = cmd.split("#")[0].strip()
                 if bare in NOT_RUN:
+                    continue
+                if UNDER_ASAN and bare.startswith(NEEDS_IPOPT):
                     continue
                 if not bare.startswith("satexp "):
                     pytest.fail(f"{where}: a command this test does not know how to run: {cmd!r}")
