@@ -47,7 +47,7 @@ binding: $(LIB)
 	SATEXP_CORE_LIB=$(LIB) SATEXP_CFLAGS="$(CSTD) $(CFLAGS) $(FPFLAGS)" $(PYTHON) src/satexp/engines/_build_ffi.py
 
 install: binding
-	@$(PYTHON) -c "import numpy, cffi, rerun, rich, optuna, casadi, scipy, jinja2, markdown, matplotlib, setuptools, wheel" 2>/dev/null || $(PYTHON) -m pip install -q --root-user-action=ignore --disable-pip-version-check "numpy>=1.26" "cffi>=1.17" "rerun-sdk==0.41.0" "rich>=13" "optuna>=3.6" "casadi>=3.6" "scipy>=1.11" "jinja2>=3.1" "markdown>=3.5" "matplotlib>=3.8" "setuptools>=68" wheel
+	@$(PYTHON) -c "import numpy, cffi, rerun, rich, optuna, casadi, scipy, jinja2, markdown, matplotlib, fmpy, setuptools, wheel" 2>/dev/null || $(PYTHON) -m pip install -q --root-user-action=ignore --disable-pip-version-check "numpy>=1.26" "cffi>=1.17" "rerun-sdk==0.41.0" "rich>=13" "optuna>=3.6" "casadi>=3.6" "scipy>=1.11" "jinja2>=3.1" "markdown>=3.5" "matplotlib>=3.8" "fmpy>=0.3.20" "setuptools>=68" wheel
 	SATEXP_PREBUILT=1 $(PYTHON) -m pip install -q --root-user-action=ignore --disable-pip-version-check --no-build-isolation --no-deps -e .
 	@command -v pyenv >/dev/null 2>&1 && pyenv rehash || true
 
