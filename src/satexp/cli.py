@@ -1608,6 +1608,15 @@ def _script() -> int:  # pragma: no cover - the console script and `python -m sa
     rc = main()
     signal.signal(signal.SIGINT, signal.SIG_IGN)
     signal.signal(signal.SIGTERM, signal.SIG_IGN)
+    if rc == EXIT_INTERRUPTED:
+        # Everything is recorded by now (rows, files, the message).  An interrupted sweep may have stopped its
+        # pool workers in the middle of sending a result: concurrent.futures' exit hook would then join a queue
+        # thread that waits forever for the rest of that message.  So an interrupted process ends here.
+        import os
+
+        sys.stdout.flush()
+        sys.stderr.flush()
+        os._exit(rc)
     return rc
 
 
