@@ -436,14 +436,16 @@ def sweep_row(rd: Path) -> dict[str, Any]:
 
 def test_a_killed_pool_worker_is_replaced_and_the_sweep_completes(tmp_path: Path) -> None:
     rd = tmp_path / "runs"
-    p, t_kill, killed = _sweep_with_kills(rd, 1)
+    # 600 runs (about 3 s on 2 idle cores): the kill, 0-0.3 s after the first batch, lands mid-sweep
+    # (a 120-run sweep took 0.5 s on an idle CI machine, and the kill could miss every running task)
+    p, t_kill, killed = _sweep_with_kills(rd, 1, seeds="0:300")
     out, err = p.communicate(timeout=60)
     took = time.monotonic() - t_kill
     assert killed and took < 30, (took, out, err)
     print(f"worker killed: the sweep completed {took:.2f} s after the kill")
     assert p.returncode == 0 and "killed by SIGKILL" in out and "resubmitted" in out, (out, err)
     rows = table(rd / "registry.sqlite")
-    assert len(rows) == 120 and {r["status"] for r in rows.values()} == {"ok"}
+    assert len(rows) == 600 and {r["status"] for r in rows.values()} == {"ok"}
     assert sweep_row(rd)["status"] == "complete"
     # the resubmitted runs equal an independent single-process simulation (no double or partial rows)
     from satexp.runs.registry import Registry
