@@ -87,6 +87,10 @@ class TunePlan:
     engine: str
 
 
+HOLDOUT_MEANS = ("e_rms", "u_tv", "sat_frac")
+"""Metrics whose hold-out means a :class:`HoldOut` keeps beside its objective."""
+
+
 @dataclass
 class HoldOut:
     """A parameter set on the hold-out seeds: the objective metric's mean and 95 % interval."""
@@ -97,12 +101,16 @@ class HoldOut:
     mean: float
     ci95_lo: float
     ci95_hi: float
+    means: dict[str, float | None] = field(default_factory=dict)
+    """Other metrics' means over the hold-out seeds (:data:`HOLDOUT_MEANS`: the control effort's
+    total variation ``u_tv`` beside the error, issue 15 item 4)."""
 
     def to_dict(self) -> dict[str, Any]:
         """JSON form (non-finite as None)."""
         f = lambda v: v if math.isfinite(v) else None  # noqa: E731
         return {"label": self.label, "values": [f(v) for v in self.values], "n_bad": self.n_bad,
-                "mean": f(self.mean), "ci95_lo": f(self.ci95_lo), "ci95_hi": f(self.ci95_hi)}
+                "mean": f(self.mean), "ci95_lo": f(self.ci95_lo), "ci95_hi": f(self.ci95_hi),
+                "means": {k: (None if v is None else f(float(v))) for k, v in self.means.items()}}
 
 
 @dataclass
@@ -581,7 +589,8 @@ def tune_study(pl: TunePlan, runs_dir: Path, executor: str = "local", workers: i
                 mean, lo, hi = _ci(good) if good else (math.inf, math.nan, math.nan)
                 if n_bad:
                     mean = math.inf
-                ho = HoldOut(lab, vals_h, n_bad, mean, lo, hi)
+                ho = HoldOut(lab, vals_h, n_bad, mean, lo, hi,
+                             {k: mets_h.get(k) for k in HOLDOUT_MEANS if k in mets_h})
                 if lab == "best":
                     res.holdout = ho
                 else:
