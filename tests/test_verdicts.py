@@ -31,7 +31,7 @@ def test_a_tiny_row_is_generated_checked_and_bounded_by_the_floor(tmp_path: Path
     assert main(args + ["--check"]) == 1  # stale: the old text
     assert main(args + ["--rows", "pendulum", "--trials", "3", "--set", "t_final=1", "--workers", "1"]) == 0
     assert main(args + ["--check"]) == 0
-    row = json.loads((runs / "verdicts" / "pendulum.json").read_text())
+    row = json.loads((tmp_path / "verdicts" / "pendulum.json").read_text())  # stored beside the doc
     fl = row["floor"]["e_rms"]
     assert fl > 0
     for c in ("pd", "nn"):
@@ -56,3 +56,31 @@ def test_unknown_row_is_one_line(tmp_path: Path, capsys: pytest.CaptureFixture[s
     rc = main(["verdicts", "--rows", "nope", "--runs-dir", str(tmp_path), "--doc", str(doc)])
     err = capsys.readouterr().err.strip()
     assert rc != 0 and "nope" in err and "\n" not in err
+
+
+def test_the_nominal_gains_are_evaluated_unchanged_on_another_actuator(tmp_path: Path) -> None:
+    """act-pend-gain's 'nominal gains' are act-pend-sat's tuned gains moved onto the m = 0.5 cases: the
+    hold-out figures equal direct `satexp.run` calls with those gains (an independent path: no study)."""
+    import numpy as np
+
+    import satexp
+
+    store, runs = tmp_path / "store", tmp_path / "runs"
+    kw = dict(workers=1, trials=3, overrides=["t_final=1"], store=store)
+    from satexp.errors import SatexpError
+
+    with pytest.raises(SatexpError, match="compute its source row first"):
+        vd.compute_row(vd.ROWS["act-pend-gain"], runs, **kw)
+    src = vd.compute_row(vd.ROWS["act-pend-sat"], runs, **kw)
+    row = vd.compute_row(vd.ROWS["act-pend-gain"], runs, **kw)
+    for c, s in vd.ROWS["act-pend-gain"].pairs:
+        un = row["controllers"][c]["unchanged"]
+        assert un["from"] == f"act-pend-sat/{s}"
+        moved = [x.replace(f"case.{s}.", f"case.{c}.") for x in src["controllers"][s]["overrides"]]
+        assert moved and all(x.startswith(f"case.{c}.") for x in moved)
+        direct = [satexp.run("actuators", seed=k, cases=[c], overrides=["t_final=1"] + moved).cases[c].metrics["e_rms"]
+                  for k in range(5, 25)]
+        np.testing.assert_allclose(un["holdout"]["values"], direct, rtol=0, atol=0)
+        assert un["holdout"]["mean"] >= row["floor"]["e_rms"] * (1 - 1e-6)
+    table = vd.render(store)
+    assert "| act-pend-gain | pend-gain_pd |" in table and "nominal gains" in table

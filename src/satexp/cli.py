@@ -981,13 +981,15 @@ def cmd_verdicts(args: argparse.Namespace) -> int:
     if doc is None:
         raise SatexpError("no docs/fidelity.md next to this satexp (an installed package); give --doc FILE")
     rd = Path(args.runs_dir)
+    store = Path(args.store) if args.store else doc.parent / "verdicts"
     if args.check:
-        if vd.current(doc) != vd.render(rd):
+        if vd.current(doc) != vd.render(store):
             print(f"{doc}: the verdicts table is out of date; run `satexp verdicts`", file=sys.stderr)
             return EXIT_FAILED
         print(f"{doc}: the verdicts table is up to date")
         return EXIT_OK
-    vd.verdicts(args.rows, rd, doc, workers=args.workers, trials=args.trials, overrides=args.set or [])
+    vd.verdicts(args.rows, rd, doc, workers=args.workers, trials=args.trials, overrides=args.set or [],
+                store=store, noise=args.noise)
     print(f"written into {doc}")
     return EXIT_OK
 
@@ -1233,9 +1235,14 @@ def build_parser() -> argparse.ArgumentParser:
                               "  satexp verdicts                  # rewrite the table from the stored rows\n"
                               "  satexp verdicts --check          # exit 1 if the table in the doc is stale")
     p.add_argument("--rows", action="append", metavar="ROW",
-                   help="compute (or resume) this comparison; repeatable (see satexp.optimize.verdicts.COMPARISONS)")
+                   help="compute (or resume) this comparison; repeatable; 'all', 'main', 'actuators' name groups "
+                        "(see satexp.optimize.verdicts.COMPARISONS)")
     p.add_argument("--doc", default=None, metavar="FILE", help="Markdown file (default: docs/fidelity.md of the checkout)")
     p.add_argument("--check", action="store_true", help="only check the table in FILE against the stored rows")
+    p.add_argument("--noise", action="store_true",
+                   help="also the stated sensor noise's columns (each plant's [noise] table): retuned with the noise on")
+    p.add_argument("--store", metavar="DIR", default=None,
+                   help="where the rows are stored (default: verdicts/ beside FILE, i.e. docs/verdicts)")
     p.add_argument("--workers", type=int, metavar="N", help="worker processes of the trials")
     p.add_argument("--trials", type=int, metavar="N", help=argparse.SUPPRESS)
     p.add_argument("--set", action="append", metavar="KEY=VALUE", help=argparse.SUPPRESS)

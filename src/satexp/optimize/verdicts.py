@@ -12,7 +12,10 @@ each finished row as ``<runs>/verdicts/<row>.json``, and writes the table from e
 far; a row not computed yet is listed as such, with its estimated cost.  ``--check`` renders from
 the stored rows only (nothing is computed) and compares with the document.
 
-Sensor noise (item 4) is not built yet: the sigma column says so (no figure is invented).
+With ``--noise`` a row also gets the columns of the stated sensor noise (item 4; each plant's
+``[noise]`` table): every controller retuned with the noise on (the same budget), and its text and
+noise-free tuned gains evaluated under the noise.  Rows may be stored outside the runs directory
+(``--store``; the committed rows are ``docs/verdicts/``), so the table is checked in a fresh clone.
 """
 
 from __future__ import annotations
@@ -29,93 +32,217 @@ END = "<!-- END verdicts -->"
 
 @dataclass(frozen=True)
 class Comparison:
-    """One row group: an experiment's controllers that share plant, reference, limits and horizon."""
+    """One row group: an experiment's controllers that share plant, reference, limits and horizon.
+
+    ``sets`` are ``--set`` lines of the comparison itself (e.g. ``actuator.slope=0.3``).  With
+    ``source`` (another row) and ``pairs`` ((case here, case there), ...), the gains tuned on the
+    source row are also evaluated here **unchanged**: the reduced model's gains on the coupled arm,
+    the nominal actuator's gains on each actuator model (issue 15 item 4, issue 16 item 3).
+    """
 
     row: str
     experiment: str
     cases: tuple[str, ...]
     est_min: float  # estimated wall minutes on 2 cores (tuning all cases + hold-out + floor)
+    sets: tuple[str, ...] = ()
+    source: str | None = None
+    pairs: tuple[tuple[str, str], ...] = ()
+    group: str = "main"
 
 
-COMPARISONS: tuple[Comparison, ...] = (
+_AW = ("pd", "nn", "none", "vlpi", "vlpi_zero", "conditional", "limited", "tracking_a", "tracking_b",
+       "modified_tracking")
+
+MAIN: tuple[Comparison, ...] = (
     Comparison("pendulum", "pendulum", ("pd", "nn"), 3.0),
     Comparison("twolink", "twolink", ("pd", "nn"), 8.0),
     Comparison("flexible_sine-reduced", "flexible_sine", ("pd", "nn"), 8.0),
-    Comparison("flexible_sine-arm", "flexible_sine", ("pd_arm", "nn_arm"), 10.0),
+    Comparison("flexible_sine-arm", "flexible_sine", ("pd_arm", "nn_arm"), 10.0,
+               source="flexible_sine-reduced", pairs=(("pd_arm", "pd"), ("nn_arm", "nn"))),
     Comparison("flexible_accel-reduced", "flexible_accel", ("pd", "nn"), 6.0),
-    Comparison("flexible_accel-arm", "flexible_accel", ("pd_arm", "nn_arm", "pd_arm_fast_robust"), 8.0),
-    Comparison("antiwindup-pend", "antiwindup",
-               ("pend_pd", "pend_nn", "pend_none", "pend_vlpi", "pend_vlpi_zero", "pend_conditional",
-                "pend_limited", "pend_tracking_a", "pend_tracking_b", "pend_modified_tracking"), 6.0),
-    Comparison("antiwindup-step", "antiwindup",
-               ("step_pd", "step_nn", "step_none", "step_vlpi", "step_vlpi_zero", "step_conditional",
-                "step_limited", "step_tracking_a", "step_tracking_b", "step_modified_tracking"), 6.0),
-    Comparison("antiwindup-arm", "antiwindup",
-               ("arm_pd", "arm_nn", "arm_none", "arm_vlpi", "arm_vlpi_zero", "arm_conditional",
-                "arm_limited", "arm_tracking_a", "arm_tracking_b", "arm_modified_tracking"), 10.0),
-    Comparison("antiwindup-flex", "antiwindup",
-               ("flex_pd", "flex_nn", "flex_none", "flex_vlpi", "flex_vlpi_zero", "flex_conditional",
-                "flex_limited", "flex_tracking_a", "flex_tracking_b", "flex_modified_tracking"), 8.0),
+    Comparison("flexible_accel-arm", "flexible_accel", ("pd_arm", "nn_arm", "pd_arm_fast_robust"), 8.0,
+               source="flexible_accel-reduced", pairs=(("pd_arm", "pd"), ("nn_arm", "nn"),
+                                                       ("pd_arm_fast_robust", "pd"))),
+    Comparison("antiwindup-pend", "antiwindup", tuple(f"pend_{c}" for c in _AW), 6.0),
+    Comparison("antiwindup-step", "antiwindup", tuple(f"step_{c}" for c in _AW), 6.0),
+    Comparison("antiwindup-arm", "antiwindup", tuple(f"arm_{c}" for c in _AW), 10.0),
+    Comparison("antiwindup-flex", "antiwindup", tuple(f"flex_{c}" for c in _AW), 8.0),
 )
-"""Item 5's comparisons; the actuator models (experiments/actuators.toml) have no ``[tune]`` spaces yet."""
+"""Item 5's comparisons of the controllers on the text's plants."""
 
+_MODELS = (("sat", "sat", ()), ("gain", "gain", ()), ("gain03", "gain", ("actuator.slope=0.3",)),
+           ("deadzone", "deadzone", ()), ("backlash", "backlash", ()), ("rate", "rate", ()),
+           ("lock", "lock", ()))
+
+
+def _actuator_rows() -> tuple[Comparison, ...]:
+    out = []
+    for plant, est in (("pend", 1.5), ("flex", 6.0)):
+        for name, case, sets in _MODELS:
+            cs = (f"{plant}-{case}_pd", f"{plant}-{case}_nn")
+            src = None if name == "sat" else f"act-{plant}-sat"
+            pairs = () if src is None else tuple(zip(cs, (f"{plant}-sat_pd", f"{plant}-sat_nn")))
+            out.append(Comparison(f"act-{plant}-{name}", "actuators", cs, est, sets, src, pairs, "actuators"))
+    return tuple(out)
+
+
+ACTUATOR_ROWS: tuple[Comparison, ...] = _actuator_rows()
+"""The actuator models of experiments/actuators.toml (m = 0.3: the m = 0.5 cases with
+``actuator.slope=0.3``): each retuned on its model, and the nominal actuator's (``*-sat``, m = 1)
+tuned gains evaluated unchanged on it."""
+
+COMPARISONS: tuple[Comparison, ...] = MAIN + ACTUATOR_ROWS
 ROWS = {c.row: c for c in COMPARISONS}
 
 
-def _row_file(runs_dir: Path, row: str) -> Path:
-    return runs_dir / "verdicts" / f"{row}.json"
+def _row_file(store: Path, row: str) -> Path:
+    return store / f"{row}.json"
+
+
+def default_store(runs_dir: Path) -> Path:
+    """Where rows are stored by default: ``<runs>/verdicts``."""
+    return Path(runs_dir) / "verdicts"
+
+
+def load_row(store: Path, row: str) -> dict[str, Any] | None:
+    """A stored row (JSON form), or None."""
+    f = _row_file(store, row)
+    return json.loads(f.read_text(encoding="utf-8")) if f.is_file() else None
+
+
+def _save_row(store: Path, row: dict[str, Any]) -> None:
+    f = _row_file(store, row["row"])
+    f.parent.mkdir(parents=True, exist_ok=True)
+    tmp = f.with_suffix(".tmp")
+    tmp.write_text(json.dumps(row, indent=1, sort_keys=True), encoding="utf-8")
+    tmp.replace(f)
+
+
+def _moved(sets: list[str], src: str, dst: str) -> list[str]:
+    """``case.<src>.KEY=V`` lines of a tuned study, moved onto case ``dst``."""
+    pre = f"case.{src}."
+    return [f"case.{dst}." + s[len(pre):] if s.startswith(pre) else s for s in sets]
+
+
+def _evaluate(experiment: str, case: str, sets: list[str], runs_dir: Path, workers: int | None) -> dict[str, Any]:
+    """Fixed gains (``sets``) on the hold-out seeds: a one-trial study whose trial 0 is those gains."""
+    from .tune import tune
+
+    res = tune(experiment, cases=[case], trials=1, overrides=sets, runs_dir=runs_dir, workers=workers)[case]
+    return {"study_id": res.study_id, "sets": list(sets), "holdout": res.baseline.to_dict() if res.baseline else None}
+
+
+def _noise_sets(cmp: Comparison, case: str) -> list[str]:
+    from ..errors import SatexpError
+
+    try:
+        from . import noise_overrides
+    except ImportError as e:  # pragma: no cover - the sensor block ships with this module
+        raise SatexpError("sensor noise: satexp.optimize.noise_overrides is missing") from e
+    sets = noise_overrides(cmp.experiment, case)
+    if not sets:
+        raise SatexpError(f"experiments/{cmp.experiment}.toml: no stated sensor noise for case {case!r} "
+                          f"(add its plant's [noise] table)")
+    return list(sets)
 
 
 def compute_row(cmp: Comparison, runs_dir: Path, workers: int | None = None, trials: int | None = None,
-                overrides: Any = ()) -> dict[str, Any]:
+                overrides: Any = (), store: Path | None = None, noise: bool = False) -> dict[str, Any]:
     """Tune every controller of one comparison (resuming its studies), run the floor, store the row.
 
     Parameters
     ----------
     cmp : Comparison
     runs_dir : Path
+        Where the studies and their registry live.
     workers : int, optional
         Worker processes of the trials.
     trials : int, optional
         Default: the spec's ``tune.trials`` (the table's budget); fewer only for tests.
     overrides : iterable of str
         ``--set`` overrides for every study and the floor (tests only; the table uses none).
+    store : Path, optional
+        Where the row is stored (default ``<runs>/verdicts``).
+    noise : bool
+        Also (or, when the noise-free part is stored, only) the stated sensor noise's columns: every
+        controller retuned with the noise on (the same budget), its text gains and its noise-free
+        tuned gains under the noise (and the source row's gains, unchanged), beside the same floor
+        (the floor has perfect measurements: the least error of any admissible input).
 
     Returns
     -------
     dict
         The stored row (JSON form).
+
+    Raises
+    ------
+    SatexpError
+        A source row not computed yet, no stated noise (one line).
     """
+    from ..errors import SatexpError
     from . import floor as floor_mod
     from . import set_texts
     from .tune import tune
 
-    sets = set_texts(overrides)
-    ctrl: dict[str, Any] = {}
-    for c in cmp.cases:
-        res = tune(cmp.experiment, cases=[c], trials=trials, overrides=sets, runs_dir=runs_dir,
-                   workers=workers)[c]
-        ctrl[c] = {"study_id": res.study_id, "trials": res.done + res.skipped,
-                   "tuned": res.holdout.to_dict() if res.holdout else None,
-                   "text": res.baseline.to_dict() if res.baseline else None,
-                   "overrides": list(res.overrides)}
-    fr = floor_mod.floor(cmp.experiment, cases=list(cmp.cases), overrides=sets)
-    sol = fr.solution
-    row = {"format": "satexp-verdicts-row/1", "row": cmp.row, "experiment": cmp.experiment,
-           "overrides": sets, "controllers": ctrl,
-           "floor": {"e_rms": float(sol.e_rms), "status": str(getattr(sol, "status", "")),
-                     "warm_from": fr.best}}
-    f = _row_file(runs_dir, cmp.row)
-    f.parent.mkdir(parents=True, exist_ok=True)
-    tmp = f.with_suffix(".tmp")
-    tmp.write_text(json.dumps(row, indent=1, sort_keys=True), encoding="utf-8")
-    tmp.replace(f)
+    store = default_store(runs_dir) if store is None else Path(store)
+    sets = set_texts(overrides) + list(cmp.sets)
+    src = None
+    if cmp.source is not None:
+        src = load_row(store, cmp.source)
+        if src is None:
+            raise SatexpError(f"--rows {cmp.row}: compute its source row first (satexp verdicts --rows {cmp.source})")
+    row = load_row(store, cmp.row)
+    if row is None or row.get("sets", row.get("overrides")) != sets:
+        ctrl: dict[str, Any] = {}
+        for c in cmp.cases:
+            res = tune(cmp.experiment, cases=[c], trials=trials, overrides=sets, runs_dir=runs_dir,
+                       workers=workers)[c]
+            ctrl[c] = {"study_id": res.study_id, "trials": res.done + res.skipped,
+                       "tuned": res.holdout.to_dict() if res.holdout else None,
+                       "text": res.baseline.to_dict() if res.baseline else None,
+                       "overrides": list(res.overrides)}
+        fr = floor_mod.floor(cmp.experiment, cases=list(cmp.cases), overrides=sets)
+        sol = fr.solution
+        row = {"format": "satexp-verdicts-row/2", "row": cmp.row, "experiment": cmp.experiment,
+               "overrides": sets, "sets": sets, "controllers": ctrl,
+               "floor": {"e_rms": float(sol.e_rms), "status": str(getattr(sol, "status", "")),
+                         "warm_from": fr.best}}
+    if src is not None:
+        for c, s in cmp.pairs:
+            d = row["controllers"][c]
+            if "unchanged" not in d or d["unchanged"].get("from") != f"{cmp.source}/{s}":
+                moved = _moved(src["controllers"][s]["overrides"], s, c)
+                d["unchanged"] = {"from": f"{cmp.source}/{s}",
+                                  **_evaluate(cmp.experiment, c, sets + moved, runs_dir, workers)}
+    _save_row(store, row)
+    if noise:
+        nz = row.setdefault("noise", {})
+        for c in cmp.cases:
+            ns = _noise_sets(cmp, c)
+            d = nz.get(c)
+            if d is None or d.get("noise_sets") != ns:
+                res = tune(cmp.experiment, cases=[c], trials=trials, overrides=sets + ns, runs_dir=runs_dir,
+                           workers=workers)[c]
+                d = {"noise_sets": ns, "study_id": res.study_id, "trials": res.done + res.skipped,
+                     "tuned": res.holdout.to_dict() if res.holdout else None,
+                     "text": res.baseline.to_dict() if res.baseline else None, "overrides": list(res.overrides)}
+            if "zero_tuned" not in d:
+                d["zero_tuned"] = _evaluate(cmp.experiment, c, sets + ns + row["controllers"][c]["overrides"],
+                                            runs_dir, workers)
+            if src is not None and "unchanged" not in d:
+                for cc, s in cmp.pairs:
+                    if cc == c:
+                        moved = _moved(src["controllers"][s]["overrides"], s, c)
+                        d["unchanged"] = {"from": f"{cmp.source}/{s}",
+                                          **_evaluate(cmp.experiment, c, sets + ns + moved, runs_dir, workers)}
+            nz[c] = d
+            _save_row(store, row)
     return row
 
 
 def _ci(h: dict[str, Any] | None) -> str:
     if not h or h.get("mean") is None:
-        return "diverged"
+        return "diverged" if h else "—"
     lo, hi = h.get("ci95_lo"), h.get("ci95_hi")
     if lo is None or hi is None:
         return f"{h['mean']:.4g}"
@@ -128,37 +255,98 @@ def _ratio(h: dict[str, Any] | None, fl: float) -> str:
     return f"{h['mean'] / fl:.3g}"
 
 
-def render(runs_dir: Path) -> str:
-    """The table from the rows stored under ``runs_dir`` (nothing is computed)."""
-    lines = [BEGIN, "",
-             "e_rms [rad] on the held-out seeds 5..24, mean ± half-width of the 95 % interval (t); "
-             "'text' = the spec's gains, 'tuned' = the best of the spec's `[tune]` budget (100 trials "
-             "per controller, objective mean e_rms over seeds 0..4, TPE sampler seed 0); floor = "
-             "`satexp floor` (IPOPT) for the comparison's plant, reference, limits and horizon; "
-             "ratio = mean / floor. σ = 0 only: the sensor-noise block (issue 15 item 4) is not built "
-             "yet, so the stated-σ columns are not generated.", "",
-             "| comparison | controller | text | tuned | floor | text / floor | tuned / floor | trials |",
-             "|---|---|---|---|---|---|---|---|"]
-    missing: list[Comparison] = []
-    for cmp in COMPARISONS:
-        f = _row_file(runs_dir, cmp.row)
-        if not f.is_file():
-            missing.append(cmp)
-            continue
-        row = json.loads(f.read_text(encoding="utf-8"))
+def _tv(h: dict[str, Any] | None) -> str:
+    v = ((h or {}).get("means") or {}).get("u_tv")
+    return "—" if v is None else f"{v:.3g}"
+
+
+def _hold(d: dict[str, Any] | None) -> dict[str, Any] | None:
+    """The hold-out dict of an evaluation entry (``unchanged``, ``zero_tuned``) or None."""
+    return None if not d else d.get("holdout")
+
+
+def _table(rows: list[tuple[Comparison, dict[str, Any]]], unchanged_label: str) -> list[str]:
+    lines = [f"| comparison | controller | text | tuned | {unchanged_label} | floor | text / floor | "
+             f"tuned / floor | {unchanged_label} / floor | u_tv text | u_tv tuned | trials |",
+             "|---|---|---|---|---|---|---|---|---|---|---|---|"]
+    for cmp, row in rows:
         fl = float(row["floor"]["e_rms"])
         for c in cmp.cases:
             d = row["controllers"].get(c, {})
-            lines.append(f"| {cmp.row} | {c} | {_ci(d.get('text'))} | {_ci(d.get('tuned'))} | {fl:.4g} | "
-                         f"{_ratio(d.get('text'), fl)} | {_ratio(d.get('tuned'), fl)} | {d.get('trials', '—')} |")
-    if missing:
+            un = _hold(d.get("unchanged"))
+            lines.append(f"| {cmp.row} | {c} | {_ci(d.get('text'))} | {_ci(d.get('tuned'))} | "
+                         f"{_ci(un) if un else ''} | {fl:.4g} | {_ratio(d.get('text'), fl)} | "
+                         f"{_ratio(d.get('tuned'), fl)} | {_ratio(un, fl) if un else ''} | "
+                         f"{_tv(d.get('text'))} | {_tv(d.get('tuned'))} | {d.get('trials', '—')} |")
+    return lines
+
+
+def _noise_label(ns: list[str]) -> str:
+    keep = [s.split("=", 1) for s in ns if "=" in s]
+    return ", ".join(f"{k.split('.')[-1]}={v.strip(chr(34))}" for k, v in keep)
+
+
+def _noise_table(rows: list[tuple[Comparison, dict[str, Any]]]) -> list[str]:
+    lines = ["| comparison | controller | noise | text | tuned at σ = 0 | tuned with noise | source gains | "
+             "floor | text / floor | σ=0-tuned / floor | tuned / floor | u_tv text | u_tv σ=0-tuned | "
+             "u_tv tuned | trials |",
+             "|---|---|---|---|---|---|---|---|---|---|---|---|---|---|---|"]
+    for cmp, row in rows:
+        fl = float(row["floor"]["e_rms"])
+        for c in cmp.cases:
+            d = (row.get("noise") or {}).get(c)
+            if not d:
+                continue
+            z, un = _hold(d.get("zero_tuned")), _hold(d.get("unchanged"))
+            lines.append(f"| {cmp.row} | {c} | {_noise_label(d['noise_sets'])} | {_ci(d.get('text'))} | {_ci(z)} | "
+                         f"{_ci(d.get('tuned'))} | {_ci(un) if un else ''} | {fl:.4g} | "
+                         f"{_ratio(d.get('text'), fl)} | {_ratio(z, fl)} | {_ratio(d.get('tuned'), fl)} | "
+                         f"{_tv(d.get('text'))} | {_tv(z)} | {_tv(d.get('tuned'))} | {d.get('trials', '—')} |")
+    return lines
+
+
+HEAD = ("e_rms [rad] on the held-out seeds 5..24, mean ± half-width of the 95 % interval (t); 'text' = "
+        "the spec's gains, 'tuned' = the best of the spec's `[tune]` budget (100 trials per controller, "
+        "objective mean e_rms over seeds 0..4, TPE sampler seed 0); floor = `satexp floor` (IPOPT, perfect "
+        "measurements) for the comparison's plant, reference, limits and horizon; ratio = mean / floor; "
+        "u_tv = the control effort's total variation Σ|u_k − u_{k−1}| (hold-out mean).")
+
+
+def render(store: Path) -> str:
+    """The tables from the rows stored in ``store`` (nothing is computed)."""
+    have: dict[str, list[tuple[Comparison, dict[str, Any]]]] = {"main": [], "actuators": []}
+    missing: list[Comparison] = []
+    for cmp in COMPARISONS:
+        row = load_row(store, cmp.row)
+        if row is None:
+            missing.append(cmp)
+        else:
+            have[cmp.group].append((cmp, row))
+    lines = [BEGIN, "", HEAD, "", "**Without sensor noise (σ = 0).** 'reduced-model gains' = the gains "
+             "tuned on the reduced flexible model (Appendix A), evaluated unchanged on the coupled arm (6.45).",
+             ""]
+    lines += _table(have["main"], "reduced-model gains")
+    lines += ["", "**The actuator models (σ = 0)** (experiments/actuators.toml, 10 s; m = 0.3 is the m = 0.5 "
+              "cases with `actuator.slope=0.3`): 'nominal gains' = the gains tuned on the nominal actuator "
+              "(saturation, m = 1), evaluated unchanged on each model; 'tuned' = retuned on that model.", ""]
+    lines += _table(have["actuators"], "nominal gains")
+    noisy = [(c, r) for c, r in have["main"] + have["actuators"] if r.get("noise")]
+    lines += ["", "**With the stated sensor noise** (each plant's `[noise]` table, docs/fidelity.md): "
+              "'tuned at σ = 0' = the noise-free tuned gains above, evaluated with the noise; 'tuned with "
+              "noise' = retuned with the noise on (the same budget); 'source gains' = the reduced-model or "
+              "nominal-actuator gains tuned at σ = 0, unchanged; the floor is the noise-free one.", ""]
+    lines += _noise_table(noisy)
+    no_noise = [c for c, r in have["main"] + have["actuators"] if not r.get("noise")]
+    if missing or no_noise:
         est = sum(c.est_min for c in missing)
-        lines += ["", "**Partial table.** Not generated yet: "
-                  + ", ".join(f"{c.row} (≈ {c.est_min:g} min)" for c in missing)
-                  + f"; ≈ {est:g} min on 2 cores in all (`satexp verdicts --rows ROW`, resumable). "
-                  "The arm rows (flexible_sine-arm, flexible_accel-arm) also need `[tune.space.pd_arm]` / "
-                  "`[tune.space.nn_arm]` tables in their specs (none yet; flexible_accel has no `[tune]` at "
-                  "all); the actuator models have no `[tune]` spaces yet."]
+        lines += [""]
+        if missing:
+            lines += ["**Partial table.** Not generated yet: "
+                      + ", ".join(f"{c.row} (≈ {c.est_min:g} min)" for c in missing)
+                      + f"; ≈ {est:g} min on 2 cores in all (`satexp verdicts --rows ROW`, resumable)."]
+        if no_noise:
+            lines += ["Noise columns not generated yet for: " + ", ".join(c.row for c in no_noise)
+                      + " (`satexp verdicts --rows ROW --noise`)."]
     lines += ["", END]
     return "\n".join(lines)
 
@@ -172,9 +360,9 @@ def current(doc: Path) -> str | None:
     return m.group(0) if m else None
 
 
-def write(doc: Path, runs_dir: Path) -> str:
-    """Write (or replace) the table in ``doc``; append it at the end when it has no markers."""
-    table = render(runs_dir)
+def write(doc: Path, store: Path) -> str:
+    """Write (or replace) the table in ``doc`` from the rows in ``store``; append it when it has no markers."""
+    table = render(store)
     text = doc.read_text(encoding="utf-8")
     if _PAT.search(text):
         text = _PAT.sub(lambda _m: table, text)
@@ -185,8 +373,28 @@ def write(doc: Path, runs_dir: Path) -> str:
 
 
 def verdicts(rows: list[str] | None, runs_dir: Path, doc: Path | None = None, workers: int | None = None,
-             trials: int | None = None, overrides: Any = ()) -> str:
+             trials: int | None = None, overrides: Any = (), store: Path | None = None,
+             noise: bool = False) -> str:
     """Compute (or resume) ``rows`` (default: none, just render), then write the table into ``doc``.
+
+    Parameters
+    ----------
+    rows : list of str, optional
+        Rows of :data:`COMPARISONS` (``"all"``, ``"main"`` or ``"actuators"`` name a group).
+    runs_dir : Path
+    doc : Path, optional
+        The Markdown file with the markers; None: only return the table.
+    workers, trials, overrides
+        As :func:`compute_row`.
+    store : Path, optional
+        Where the rows are stored (default ``<runs>/verdicts``).
+    noise : bool
+        Also the stated sensor noise's columns.
+
+    Returns
+    -------
+    str
+        The table.
 
     Raises
     ------
@@ -195,12 +403,21 @@ def verdicts(rows: list[str] | None, runs_dir: Path, doc: Path | None = None, wo
     """
     from ..errors import SatexpError
 
+    store = default_store(runs_dir) if store is None else Path(store)
+    groups = {"all": [c.row for c in COMPARISONS], "main": [c.row for c in MAIN],
+              "actuators": [c.row for c in ACTUATOR_ROWS]}
+    names: list[str] = []
     for r in rows or []:
-        if r not in ROWS:
-            raise SatexpError(f"--rows {r!r}: unknown comparison (have: {', '.join(ROWS)})")
-    for r in rows or []:
-        compute_row(ROWS[r], runs_dir, workers=workers, trials=trials, overrides=overrides)
-    return write(doc, runs_dir) if doc is not None else render(runs_dir)
+        if r in groups:
+            names += groups[r]
+        elif r in ROWS:
+            names.append(r)
+        else:
+            raise SatexpError(f"--rows {r!r}: unknown comparison (have: all, main, actuators, {', '.join(ROWS)})")
+    for r in names:
+        compute_row(ROWS[r], runs_dir, workers=workers, trials=trials, overrides=overrides, store=store, noise=noise)
+    return write(doc, store) if doc is not None else render(store)
 
 
-__all__ = ["BEGIN", "COMPARISONS", "END", "Comparison", "compute_row", "current", "render", "verdicts", "write"]
+__all__ = ["ACTUATOR_ROWS", "BEGIN", "COMPARISONS", "END", "MAIN", "Comparison", "compute_row", "current",
+           "default_store", "load_row", "render", "verdicts", "write"]
