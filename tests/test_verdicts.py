@@ -84,3 +84,18 @@ def test_the_nominal_gains_are_evaluated_unchanged_on_another_actuator(tmp_path:
         assert un["holdout"]["mean"] >= row["floor"]["e_rms"] * (1 - 1e-6)
     table = vd.render(store)
     assert "| act-pend-gain | pend-gain_pd |" in table and "nominal gains" in table
+
+
+def test_the_report_finds_tuned_gains_in_stored_rows_where_no_study_is(tmp_path: Path) -> None:
+    """The real optimize package behind the report's adapter (no stand-in module): a fresh runs directory
+    holds no study, so the gains come from the stored row; without the store the cell stays pending."""
+    from satexp.report import adapter
+
+    store = tmp_path / "store"
+    row = vd.compute_row(vd.ROWS["pendulum"], tmp_path / "runs", workers=1, trials=2, overrides=["t_final=1"],
+                         store=store)
+    empty = tmp_path / "fresh-runs"
+    for c in ("pd", "nn"):
+        assert adapter.tuned_sets("pendulum", c, empty, store) == row["controllers"][c]["overrides"]
+        assert isinstance(adapter.tuned_sets("pendulum", c, empty), adapter.Pending)
+    assert vd.tuned_from_rows(store, "pendulum", "pd", noise=True) is None  # no noise columns stored

@@ -897,7 +897,8 @@ def cmd_report(args: argparse.Namespace) -> int:
     parse_seed_range(args.gain_seeds)
     n = report(args.experiments, seeds=args.seeds, out=args.out, runs_dir=args.runs_dir, sets=args.set or [],
                gain_seeds=args.gain_seeds, engine=args.engine, workers=args.workers,
-               gain_study=not args.no_gain_study, progress=not args.no_progress, tune=args.tune)
+               gain_study=not args.no_gain_study, progress=not args.no_progress, tune=args.tune,
+               verdicts=_verdict_rows(args.verdicts))
     meta = n["meta"]
     for c in n["claims"]:
         print(f"Sec. {c['claim']:<6} {c['verdict']:<18} {c['title']}")
@@ -926,6 +927,9 @@ def _report_parser(sub: Any, fmt: Any) -> None:
     p.add_argument("--engine", default="c", choices=("c", "python"))
     p.add_argument("--workers", type=int, metavar="N", help="worker processes (default: the cores)")
     p.add_argument("--no-gain-study", action="store_true", help="skip the gain study")
+    p.add_argument("--verdicts", metavar="DIR", default=None,
+                   help="stored `satexp verdicts` rows: the tuned gains where no study is found here "
+                        "(default: the checkout's docs/verdicts)")
     p.add_argument("--tune", action="store_true",
                    help="tuned gains from `satexp tune` (issue 15): resumes finished studies, runs missing ones")
     p.add_argument("--no-progress", action="store_true", help="no progress bar")
@@ -1089,6 +1093,14 @@ def _workers_arg(text: str) -> int:
     if not 1 <= n <= MAX_WORKERS:
         raise argparse.ArgumentTypeError(f"expected an integer 1..{MAX_WORKERS}, got {text!r}")
     return n
+
+
+def _verdict_rows(given: str | None) -> Path | None:
+    """``--verdicts DIR``, else the checkout's docs/verdicts (the committed rows), else None (installed)."""
+    if given:
+        return Path(given)
+    doc = _checkout_fidelity()
+    return doc.parent / "verdicts" if doc is not None and (doc.parent / "verdicts").is_dir() else None
 
 
 def _checkout_fidelity() -> Path | None:

@@ -46,7 +46,7 @@ def set_texts(overrides: Iterable[str] | Mapping[str, Any]) -> list[str]:
 def tuned_overrides(experiment: str, case: str, runs_dir: Any = None, overrides: Any = (),
                     sampler_seed: int = 0, engine: str = "c", train_seeds: list[int] | None = None,
                     holdout_seeds: list[int] | None = None, objective: str | None = None,
-                    batch: int | None = None) -> list[str] | None:
+                    batch: int | None = None, store: Any = None) -> list[str] | None:
     """The ``--set`` lines of a finished study's best parameters, without running anything.
 
     The study is the one ``satexp tune EXP --case CASE`` (with these overrides, sampler seed and
@@ -64,6 +64,10 @@ def tuned_overrides(experiment: str, case: str, runs_dir: Any = None, overrides:
     engine : {"c", "python"}
     train_seeds, holdout_seeds, objective, batch : optional
         As :func:`satexp.tune` (default: the spec's); they are part of the study's identity.
+    store : path, optional
+        Stored ``satexp verdicts`` rows (e.g. the committed ``docs/verdicts``): where no finished
+        study is found (none run here, or the spec's text changed since), the row's tuned gains
+        for ``case`` (without ``overrides``: the rows are tuned on the spec as it is).
 
     Returns
     -------
@@ -89,6 +93,10 @@ def tuned_overrides(experiment: str, case: str, runs_dir: Any = None, overrides:
     rd = Path(runs_dir) if runs_dir is not None else runs.runs_dir_default()
     f = rd / pl.study_id / RESULT
     if not f.is_file():
-        return None
+        if store is None or set_texts(overrides):
+            return None
+        from .verdicts import tuned_from_rows
+
+        return tuned_from_rows(Path(store), experiment, case)
     sets = json.loads(f.read_text(encoding="utf-8")).get("overrides") or []
     return [str(s) for s in sets] or None

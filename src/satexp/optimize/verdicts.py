@@ -118,6 +118,24 @@ def _save_row(store: Path, row: dict[str, Any]) -> None:
     tmp.replace(f)
 
 
+def tuned_from_rows(store: Path, experiment: str, case: str, noise: bool = False) -> list[str] | None:
+    """The tuned ``--set`` lines of ``case`` from a stored row of ``experiment`` (its noise-free tuning,
+    or with ``noise`` its tuning with the stated noise), or None.
+
+    Only rows without ``sets`` of their own count (``act-*-gain03`` retunes the m = 0.5 cases at m = 0.3).
+    """
+    for cmp in COMPARISONS:
+        if cmp.experiment != experiment or case not in cmp.cases or cmp.sets:
+            continue
+        row = load_row(Path(store), cmp.row)
+        if row is None:
+            continue
+        d = (row.get("noise") or {}).get(case) if noise else row["controllers"].get(case)
+        if d and d.get("overrides"):
+            return [str(x) for x in d["overrides"]]
+    return None
+
+
 def _moved(sets: list[str], src: str, dst: str) -> list[str]:
     """``case.<src>.KEY=V`` lines of a tuned study, moved onto case ``dst``."""
     pre = f"case.{src}."
@@ -420,4 +438,4 @@ def verdicts(rows: list[str] | None, runs_dir: Path, doc: Path | None = None, wo
 
 
 __all__ = ["ACTUATOR_ROWS", "BEGIN", "COMPARISONS", "END", "MAIN", "Comparison", "compute_row", "current",
-           "default_store", "load_row", "render", "verdicts", "write"]
+           "default_store", "load_row", "render", "tuned_from_rows", "verdicts", "write"]

@@ -26,7 +26,7 @@ __all__ = ["report"]
 def report(experiments: Iterable[str] = (), seeds: str | Iterable[int] = "0:50", out: str | Path = "docs/report",
            runs_dir: str | Path | None = None, sets: Iterable[str] = (), gain_seeds: str | Iterable[int] = "0:20",
            engine: str = "c", workers: int | None = None, gain_study: bool = True, plots: bool = True,
-           progress: bool = False, tune: bool = False) -> dict[str, Any]:
+           progress: bool = False, tune: bool = False, verdicts: str | Path | None = None) -> dict[str, Any]:
     """Generate the reproduction report (or find it current) and return the numbers behind every table.
 
     Parameters
@@ -51,6 +51,9 @@ def report(experiments: Iterable[str] = (), seeds: str | Iterable[int] = "0:50",
     tune : bool
         Ask issue 15's ``tune()`` for the tuned gains of every controller (resumes finished studies; runs
         the spec's budget for missing ones).
+    verdicts : str or Path, optional
+        Stored ``satexp verdicts`` rows (the committed ``docs/verdicts``): the tuned gains of a
+        controller where no study is found in ``runs_dir`` (``satexp report`` passes the checkout's).
 
     Returns
     -------
@@ -74,7 +77,8 @@ def report(experiments: Iterable[str] = (), seeds: str | Iterable[int] = "0:50",
 
     opts = Options(experiments=list(experiments), seeds=seeds_of(seeds), gain_seeds=seeds_of(gain_seeds),
                    sets=list(sets), out=Path(out), runs_dir=Path(runs_dir) if runs_dir else runs_dir_default(),
-                   engine=engine, workers=workers, gain_study=gain_study, plots=plots, progress=progress)
+                   engine=engine, workers=workers, gain_study=gain_study, plots=plots, progress=progress,
+                   verdicts=Path(verdicts) if verdicts is not None else None)
     adapter.RUN_TUNE = tune
     return build(opts)
 

@@ -71,7 +71,7 @@ def available() -> dict[str, bool]:
         {"run_tune": RUN_TUNE}
 
 
-def tuned_sets(experiment: str, case: str, runs_dir: Path) -> list[str] | Pending:
+def tuned_sets(experiment: str, case: str, runs_dir: Path, store: Path | None = None) -> list[str] | Pending:
     """The tuned ``--set`` lines of one case, or :class:`Pending`.
 
     Parameters
@@ -79,6 +79,8 @@ def tuned_sets(experiment: str, case: str, runs_dir: Path) -> list[str] | Pendin
     experiment, case : str
     runs_dir : Path
         Where the studies live.
+    store : Path, optional
+        Stored ``satexp verdicts`` rows (the committed ``docs/verdicts``), asked where no study is found.
     """
     fn = _api("tuned_overrides")
     tune = _api("tune")
@@ -86,7 +88,7 @@ def tuned_sets(experiment: str, case: str, runs_dir: Path) -> list[str] | Pendin
         return Pending()
     try:
         if fn is not None:
-            sets = fn(experiment, case, runs_dir=runs_dir)
+            sets = fn(experiment, case, runs_dir=runs_dir, **({"store": store} if store is not None else {}))
         elif RUN_TUNE:
             res = tune(experiment, cases=[case], runs_dir=runs_dir, holdout=False)[case]
             sets = list(getattr(res, "overrides", None) or [])

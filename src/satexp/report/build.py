@@ -107,6 +107,8 @@ class Options:
     gain_study: bool = True
     plots: bool = True
     progress: bool = True
+    verdicts: Path | None = None
+    """Stored ``satexp verdicts`` rows (the committed docs/verdicts): the tuned gains where no study is found."""
 
 
 KNOWN = ("pendulum", "twolink", "flexible_sine", "flexible_accel", "antiwindup", "actuators")
@@ -133,7 +135,7 @@ def _controllers(ch: Chapter) -> list[tuple[str, str, str]]:
 
 
 def _instruments(chapters: list[Chapter], actuators: bool, runs_dir: Path, t_final: dict[str, float],
-                 user: tuple[str, ...]) -> tuple[dict[str, Any], list[SweepDef]]:
+                 user: tuple[str, ...], store: Path | None = None) -> tuple[dict[str, Any], list[SweepDef]]:
     """What the adapter gives now (tuned ``--set`` lines, noise ``--set`` lines, or pending reasons), and the
     sweeps that evaluate them on the report's seeds."""
     got: dict[str, Any] = {}
@@ -142,7 +144,8 @@ def _instruments(chapters: list[Chapter], actuators: bool, runs_dir: Path, t_fin
     def ask(kind: str, exp: str, case: str) -> list[str] | adapter.Pending:
         k = f"{kind}/{exp}/{case}"
         if k not in got:
-            v = adapter.tuned_sets(exp, case, runs_dir) if kind == "tuned" else adapter.noise_sets(exp, case)
+            v = (adapter.tuned_sets(exp, case, runs_dir, store) if kind == "tuned"
+                 else adapter.noise_sets(exp, case))
             got[k] = v
         return got[k]  # type: ignore[no-any-return]
 
@@ -590,7 +593,8 @@ def build(opts: Options) -> dict[str, Any]:
     used = sorted({c.experiment for c in chapters} | ({"antiwindup"} if any(c.aw_group for c in chapters) else
                                                       set()) | ({"actuators"} if actuators else set()))
     t_final = horizons(opts, chapters)
-    instruments, extra_defs = _instruments(chapters, actuators, opts.runs_dir, t_final, tuple(opts.sets))
+    instruments, extra_defs = _instruments(chapters, actuators, opts.runs_dir, t_final, tuple(opts.sets),
+                                           opts.verdicts)
     key_doc = {"format": FORMAT, "code": code, "report_code": _report_code_hash(), "engine": opts.engine,
                "instruments": {k: (v if isinstance(v, list) else str(v)) for k, v in instruments.items()},
                "specs": {e: hashlib.sha256(experiment_path(e).read_bytes()).hexdigest() for e in used},
