@@ -118,19 +118,23 @@ def _save_row(store: Path, row: dict[str, Any]) -> None:
     tmp.replace(f)
 
 
-def tuned_from_rows(store: Path, experiment: str, case: str, noise: bool = False) -> list[str] | None:
+def tuned_from_rows(store: Path, experiment: str, case: str, noise: bool = False,
+                    row: str | None = None) -> list[str] | None:
     """The tuned ``--set`` lines of ``case`` from a stored row of ``experiment`` (its noise-free tuning,
     or with ``noise`` its tuning with the stated noise), or None.
 
-    Only rows without ``sets`` of their own count (``act-*-gain03`` retunes the m = 0.5 cases at m = 0.3).
+    Without ``row``, only rows without ``sets`` of their own count (``act-*-gain03`` retunes the
+    m = 0.5 cases at m = 0.3: ask for it by name).
     """
     for cmp in COMPARISONS:
-        if cmp.experiment != experiment or case not in cmp.cases or cmp.sets:
+        if row is not None and cmp.row != row:
             continue
-        row = load_row(Path(store), cmp.row)
-        if row is None:
+        if cmp.experiment != experiment or case not in cmp.cases or (cmp.sets and row is None):
             continue
-        d = (row.get("noise") or {}).get(case) if noise else row["controllers"].get(case)
+        got = load_row(Path(store), cmp.row)
+        if got is None:
+            continue
+        d = (got.get("noise") or {}).get(case) if noise else got["controllers"].get(case)
         if d and d.get("overrides"):
             return [str(x) for x in d["overrides"]]
     return None

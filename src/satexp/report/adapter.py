@@ -157,3 +157,17 @@ def noise_sets(experiment: str, case: str) -> list[str] | Pending:
     except Exception as e:
         return Pending(f"not measured (noise: {type(e).__name__}: {e})")
     return [str(s) for s in sets] if sets else Pending("not measured (no noise level stated for this plant)")
+
+
+def row_sets(store: Path | None, experiment: str, case: str, row: str) -> list[str] | Pending:
+    """The tuned ``--set`` lines of ``case`` in the stored ``satexp verdicts`` row ``row`` (e.g. the m = 0.3
+    retuning ``act-pend-gain03``, whose cases are the m = 0.5 ones with ``actuator.slope=0.3``), or Pending."""
+    if store is None:
+        return Pending(f"not tuned here (`satexp verdicts --rows {row}`)")
+    try:
+        from ..optimize.verdicts import tuned_from_rows
+
+        sets = tuned_from_rows(Path(store), experiment, case, row=row)
+    except Exception as e:
+        return Pending(f"not measured (tuning: {' '.join(str(e).split())})")
+    return [str(x) for x in sets] if sets else Pending(f"not tuned yet (`satexp verdicts --rows {row}`)")

@@ -162,8 +162,14 @@ def _instruments(chapters: list[Chapter], actuators: bool, runs_dir: Path, t_fin
                 base = "gain" if extra else m
                 for c in ("pd", "nn"):
                     case = f"{plant}-{base}_{c}"
-                    for kind, src in (("tuned", f"{plant}-sat_{c}"), ("retuned", case)):
-                        t = ask("tuned", "actuators", src)
+                    for kind, src in (("tuned", f"{plant}-sat_{c}"), ("retuned", case + (f"@{m}" if extra else ""))):
+                        if "@" in src:  # m = 0.3: retuned at m = 0.3 (its verdicts row), not the m = 0.5 study
+                            if f"tuned/actuators/{src}" not in got:
+                                got[f"tuned/actuators/{src}"] = adapter.row_sets(store, "actuators", case,
+                                                                                 f"act-{plant}-{m}")
+                            t = got[f"tuned/actuators/{src}"]
+                        else:
+                            t = ask("tuned", "actuators", src)
                         if not isinstance(t, adapter.Pending):
                             defs.append(SweepDef(f"act-{kind}-{plant}-{m}-{c}", "actuators", (case,), (),
                                                  extra + tuple(t) + user, "main", "none"))
@@ -464,7 +470,8 @@ def _actuators(agg: _Agg, runs_root: Path, sets: list[str], floor_cache: dict[st
             col_stats: dict[str, Any] = {}
             for c in ("pd", "nn"):
                 case = f"{plant}-{base}_{c}"
-                for kind, src, ask in (("tuned", f"{plant}-sat_{c}", "tuned"), ("retuned", case, "tuned"),
+                retuned = case + (f"@{m}" if extra else "")
+                for kind, src, ask in (("tuned", f"{plant}-sat_{c}", "tuned"), ("retuned", retuned, "tuned"),
                                        ("noise", case, "noise")):
                     v = instruments.get(f"{ask}/actuators/{src}", adapter.Pending())
                     k = f"act-{kind}-{plant}-{m}-{c}"

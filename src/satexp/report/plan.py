@@ -149,10 +149,12 @@ CHAPTERS: tuple[Chapter, ...] = (
             "flexible_accel", "pd", "nn", None, ("pd_arm", "nn_arm"), _flex_readings(), "Figs. 6.12 vs 6.15"),
 )
 
-AW_SCHEMES = ("none", "vlpi", "conditional", "limited", "tracking_a", "tracking_b", "modified_tracking")
+AW_SCHEMES = ("none", "vlpi", "vlpi_zero", "conditional", "limited", "tracking_a", "tracking_b",
+              "modified_tracking")
 """The antiwindup experiment's PID cases (Sec. 1.2), ``<group>_<scheme>``."""
 
-AW_LABELS = {"none": "PID, no anti-windup", "vlpi": "PID + VLPI", "conditional": "PID + conditional integration",
+AW_LABELS = {"none": "PID, no anti-windup", "vlpi": "PID + VLPI (literal reading)",
+             "vlpi_zero": "PID + VLPI (integral never pushed past zero)", "conditional": "PID + conditional integration",
              "limited": "PID + limited integrator (Fig. 1.3)", "tracking_a": "PID + tracking (Fig. 1.4a)",
              "tracking_b": "PID + tracking (Fig. 1.4b)", "modified_tracking": "PID + modified tracking (Fig. 1.5)"}
 
