@@ -21,7 +21,7 @@ try:  # a Ctrl-C while the interpreter is still importing is one line too, not a
     import functools
     import json
     import time
-    from collections.abc import Sequence
+    from collections.abc import Callable, Sequence
     from pathlib import Path
     from typing import Any, NoReturn
 
@@ -924,7 +924,7 @@ def _report_parser(sub: Any, fmt: Any) -> None:
     p.add_argument("--out", default="docs/report", metavar="DIR", help="output directory (default docs/report)")
     p.add_argument("--set", action="append", metavar="KEY=VALUE", help="override for every sweep (e.g. t_final=5)")
     p.add_argument("--engine", default="c", choices=("c", "python"))
-    p.add_argument("--workers", type=int, metavar="N", help="worker processes (default: the cores)")
+    _executor_args(p, executor=None)
     p.add_argument("--no-gain-study", action="store_true", help="skip the gain study")
     p.add_argument("--tune", action="store_true",
                    help="tuned gains from `satexp tune` (issue 15): resumes finished studies, runs missing ones")
@@ -939,6 +939,45 @@ def _runs_dir_arg(p: argparse.ArgumentParser) -> None:
 
     p.add_argument("--runs-dir", default=str(runs_dir_default()), metavar="DIR",
                    help="directory of runs and registry.sqlite (default: $SATEXP_RUNS_DIR or ./runs)")
+
+
+def _executor_args(p: argparse.ArgumentParser, *,
+                   executor: str | None = "as satexp sweep: a process pool (default), a LocalCluster, or a "
+                                          "running scheduler",
+                   workers: str = "worker processes (default: the cores)",
+                   workers_type: Callable[[str], int] = int,
+                   connect_timeout: bool = False,
+                   listen: str = "interface of a LocalCluster") -> None:
+    """Add the executor options shared by ``sweep``, ``tune``, ``report`` and ``verdicts``.
+
+    Parameters
+    ----------
+    p : argparse.ArgumentParser
+        The sub-command's parser.
+    executor : str or None
+        Help text of ``--executor``; ``None``: the verb runs on a local process pool only and gets
+        ``--workers`` alone (no ``--executor``, ``--listen`` or ``--tls-*``).
+    workers : str
+        Help text of ``--workers``.
+    workers_type : callable
+        Parser of the ``--workers`` value.
+    connect_timeout : bool
+        Also add ``--connect-timeout`` (deadline of the Dask handshake).
+    listen : str
+        Help text of ``--listen``.
+    """
+    if executor is not None:
+        p.add_argument("--executor", default="local", metavar="local|dask|dask://HOST:PORT", help=executor)
+    p.add_argument("--workers", type=workers_type, metavar="N", help=workers)
+    if executor is None:
+        return
+    if connect_timeout:
+        p.add_argument("--connect-timeout", type=float, default=None, metavar="SECONDS",
+                       help="deadline to connect to a Dask scheduler and complete its handshake (default 10)")
+    p.add_argument("--listen", default="127.0.0.1", metavar="ADDR", help=listen)
+    p.add_argument("--tls-ca", metavar="FILE", help="CA certificate (tls:// clusters)")
+    p.add_argument("--tls-cert", metavar="FILE", help="client certificate")
+    p.add_argument("--tls-key", metavar="FILE", help="client private key")
 
 
 def cmd_claims(args: argparse.Namespace) -> int:
@@ -1236,7 +1275,7 @@ def build_parser() -> argparse.ArgumentParser:
                    help="compute (or resume) this comparison; repeatable (see satexp.optimize.verdicts.COMPARISONS)")
     p.add_argument("--doc", default=None, metavar="FILE", help="Markdown file (default: docs/fidelity.md of the checkout)")
     p.add_argument("--check", action="store_true", help="only check the table in FILE against the stored rows")
-    p.add_argument("--workers", type=int, metavar="N", help="worker processes of the trials")
+    _executor_args(p, executor=None, workers="worker processes of the trials")
     p.add_argument("--trials", type=int, metavar="N", help=argparse.SUPPRESS)
     p.add_argument("--set", action="append", metavar="KEY=VALUE", help=argparse.SUPPRESS)
     _runs_dir_arg(p)
@@ -1282,21 +1321,14 @@ def build_parser() -> argparse.ArgumentParser:
                    help="a grid axis (repeatable; the grid is their product); values are --set values")
     p.add_argument("--set", action="append", metavar="KEY=VALUE", help="override for every run")
     p.add_argument("--engine", default="c", choices=("c", "python"))
-    p.add_argument("--executor", default="local", metavar="local|dask|dask://HOST:PORT",
-                   help="local: a process pool (default); dask: a LocalCluster; dask://HOST:PORT or "
-                        "tls://HOST:PORT: a running scheduler")
-    p.add_argument("--workers", type=_workers_arg, metavar="N", help="worker processes (default: the cores)")
     p.add_argument("--record", default="none", choices=("none", "summary", "all"),
                    help="none: metrics only (default); summary: also a .rrd of the distributions and the e1 "
                         "envelope; all: a full run folder per run")
     p.add_argument("--resume", metavar="SWEEP_ID", help="resume this sweep (its definition is stored)")
-    p.add_argument("--connect-timeout", type=float, default=None, metavar="SECONDS",
-                   help="deadline to connect to a Dask scheduler and complete its handshake (default 10)")
-    p.add_argument("--listen", default="127.0.0.1", metavar="ADDR",
-                   help="interface of a LocalCluster and its dashboard (default 127.0.0.1)")
-    p.add_argument("--tls-ca", metavar="FILE", help="CA certificate (tls:// clusters)")
-    p.add_argument("--tls-cert", metavar="FILE", help="client certificate")
-    p.add_argument("--tls-key", metavar="FILE", help="client private key")
+    _executor_args(p, executor="local: a process pool (default); dask: a LocalCluster; dask://HOST:PORT or "
+                               "tls://HOST:PORT: a running scheduler",
+                   workers_type=_workers_arg, connect_timeout=True,
+                   listen="interface of a LocalCluster and its dashboard (default 127.0.0.1)")
     p.add_argument("--no-progress", action="store_true", help="no progress bar")
     _runs_dir_arg(p)
     p.set_defaults(func=cmd_sweep)
@@ -1495,13 +1527,7 @@ def _optimize_parsers(sub: Any, fmt: Any) -> None:
     p.add_argument("--set", action="append", metavar="KEY=VALUE", help="override before tuning (not searched)")
     p.add_argument("--overrides", action="append", metavar="FILE", help="--set lines from FILE")
     p.add_argument("--engine", default="c", choices=("c", "python"))
-    p.add_argument("--executor", default="local", metavar="local|dask|dask://HOST:PORT",
-                   help="as satexp sweep: a process pool (default), a LocalCluster, or a running scheduler")
-    p.add_argument("--workers", type=int, metavar="N", help="worker processes (default: the cores)")
-    p.add_argument("--listen", default="127.0.0.1", metavar="ADDR", help="interface of a LocalCluster")
-    p.add_argument("--tls-ca", metavar="FILE", help="CA certificate (tls:// clusters)")
-    p.add_argument("--tls-cert", metavar="FILE", help="client certificate")
-    p.add_argument("--tls-key", metavar="FILE", help="client private key")
+    _executor_args(p)
     p.add_argument("--no-progress", action="store_true", help="no progress bar")
     _runs_dir_arg(p)
     p.set_defaults(func=cmd_tune)
