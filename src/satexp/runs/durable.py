@@ -346,46 +346,34 @@ def writer_lock(runs_dir: Path, wait_s: float | None = None) -> Iterator[None]:
         :data:`WRITER_WAIT_S`).
     """
     import fcntl
-    import time
 
     key = os.path.abspath(runs_dir)
     with _WRITERS_LOCK:
         held = _WRITERS.get(key)
         if held is not None:
             held[1] += 1
-    if held is not None:
-        try:
-            yield
-        finally:
-            with _WRITERS_LOCK:
-                held[1] -= 1
-                if held[1] == 0:
-                    _WRITERS.pop(key, None)
-                    _release(held[0])
-        return
-    path = Path(runs_dir) / LOCK_FILE
-    fd = _open_lock(path) if Path(runs_dir).is_dir() else None
-    if fd is None:
-        yield
-        return
-    deadline = time.monotonic() + (WRITER_WAIT_S if wait_s is None else wait_s)
-    while True:
-        try:
-            fcntl.flock(fd, fcntl.LOCK_SH | fcntl.LOCK_NB)
-            break
-        except BlockingIOError:
-            if time.monotonic() > deadline:
-                os.close(fd)
-                raise StorageError(f"{runs_dir}: a `satexp registry rebuild` is running "
-                                   f"({_who(Path(runs_dir) / REBUILD_LOCK_FILE)}); try again when it is done") from None
-            time.sleep(0.05)
-        except OSError:  # a file system without flock: unlocked
-            os.close(fd)
+    if held is None:
+        path = Path(runs_dir) / LOCK_FILE
+        fd = _open_lock(path) if Path(runs_dir).is_dir() else None
+        if fd is None:
             yield
             return
-    held = [fd, 1]
-    with _WRITERS_LOCK:
-        _WRITERS[key] = held
+        got: bool | None
+        try:
+            got = _flock_wait(fd, fcntl.LOCK_SH, WRITER_WAIT_S if wait_s is None else wait_s, 0.05)
+        except OSError:  # a file system without flock: unlocked
+            os.close(fd)
+            got = None
+        if got is None:
+            yield
+            return
+        if not got:
+            os.close(fd)
+            raise StorageError(f"{runs_dir}: a `satexp registry rebuild` is running "
+                               f"({_who(Path(runs_dir) / REBUILD_LOCK_FILE)}); try again when it is done")
+        held = [fd, 1]
+        with _WRITERS_LOCK:
+            _WRITERS[key] = held
     try:
         yield
     finally:
@@ -393,7 +381,45 @@ def writer_lock(runs_dir: Path, wait_s: float | None = None) -> Iterator[None]:
             held[1] -= 1
             if held[1] == 0:
                 _WRITERS.pop(key, None)
-                _release(fd)
+                _release(held[0])
+
+
+def _flock_wait(fd: int, mode: int, wait_s: float, poll_s: float) -> bool:
+    """Take the ``flock`` ``mode`` (``fcntl.LOCK_SH`` or ``fcntl.LOCK_EX``) on ``fd``, polling.
+
+    Parameters
+    ----------
+    fd : int
+        Open lock file.
+    mode : int
+        ``fcntl.LOCK_SH`` (a writer) or ``fcntl.LOCK_EX`` (a rebuild).
+    wait_s : float
+        Give up once this many seconds have passed and the lock is still held elsewhere.
+    poll_s : float
+        Seconds between tries.
+
+    Returns
+    -------
+    bool
+        True: held; False: still held elsewhere after ``wait_s``.
+
+    Raises
+    ------
+    OSError
+        The file system has no ``flock`` (anything but :class:`BlockingIOError`).
+    """
+    import fcntl
+    import time
+
+    deadline = time.monotonic() + wait_s
+    while True:
+        try:
+            fcntl.flock(fd, mode | fcntl.LOCK_NB)
+            return True
+        except BlockingIOError:
+            if time.monotonic() > deadline:
+                return False
+            time.sleep(poll_s)
 
 
 def _release(fd: int) -> None:
@@ -432,7 +458,6 @@ def exclusive_lock(runs_dir: Path, wait_s: float) -> Iterator[None]:
         (one line with their PIDs); nothing was changed.
     """
     import fcntl
-    import time
 
     runs_dir = Path(runs_dir)
     rpath = runs_dir / REBUILD_LOCK_FILE
@@ -456,19 +481,12 @@ def exclusive_lock(runs_dir: Path, wait_s: float) -> Iterator[None]:
         if wfd is None:
             raise StorageError(f"{wpath}: cannot create the lock file (read-only runs directory?)")
         try:
-            deadline = time.monotonic() + wait_s
-            while True:
-                try:
-                    fcntl.flock(wfd, fcntl.LOCK_EX | fcntl.LOCK_NB)
-                    break
-                except BlockingIOError:
-                    if time.monotonic() > deadline:
-                        pids = [p for p in lock_holders(wpath) if p != os.getpid()]
-                        who = f"PID {', '.join(map(str, pids))}" if pids else "another process"
-                        raise StorageError(
-                            f"{runs_dir}: a run or sweep is writing ({who}); waited {wait_s:g} s; nothing was "
-                            "changed; rebuild when it is done (or stop it), or wait longer with --wait") from None
-                    time.sleep(0.1)
+            if not _flock_wait(wfd, fcntl.LOCK_EX, wait_s, 0.1):
+                pids = [p for p in lock_holders(wpath) if p != os.getpid()]
+                who = f"PID {', '.join(map(str, pids))}" if pids else "another process"
+                raise StorageError(
+                    f"{runs_dir}: a run or sweep is writing ({who}); waited {wait_s:g} s; nothing was "
+                    "changed; rebuild when it is done (or stop it), or wait longer with --wait")
             try:
                 yield
             finally:
