@@ -22,24 +22,7 @@ import tempfile
 import time
 from pathlib import Path
 
-NEW = Path(__file__).resolve().parents[1]
-
-
-def callgrind_per_step(tree: Path) -> float:
-    """Ir per step of sx_sim_run: (count at n = 12001 - count at n = 2001) / 10000."""
-    with tempfile.TemporaryDirectory() as d:
-        exe = Path(d) / "bench"
-        subprocess.run(["cc", "-std=c99", "-O2", "-ffp-contract=off", f"-I{tree / 'csrc'}",
-                        str(NEW / "benchmarks" / "sx_bench_step.c"), str(tree / "build" / "libsatexp.a"), "-lm",
-                        "-o", str(exe)], check=True)
-        counts = []
-        for n in (2001, 12001):
-            out = Path(d) / f"cg.{n}"
-            r = subprocess.run(["valgrind", "--tool=callgrind", f"--callgrind-out-file={out}",
-                                "--toggle-collect=sx_sim_run", str(exe), str(n)],
-                               capture_output=True, text=True, check=True, env={**os.environ, "LC_ALL": "C"})
-            counts.append(int([ln for ln in r.stderr.splitlines() if "Collected" in ln][-1].split(":")[-1]))
-        return (counts[1] - counts[0]) / 10000
+from _timing import ROOT as NEW, callgrind_per_step
 
 
 def cli_time(tree: Path, runs: Path, pyc: Path) -> float:

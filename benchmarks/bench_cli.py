@@ -20,37 +20,23 @@ import argparse
 import os
 import shutil
 import statistics
-import subprocess
 import sys
 import tempfile
-import time
-from pathlib import Path
 
-ROOT = Path(__file__).resolve().parents[1]
+from _timing import cli_env, time_once
+
 NO_RECORD_GOAL = 0.4  # s
 RATIO_GOAL = 2.0  # recorded / not recorded
 
 
 def command(installed: bool = False) -> tuple[list[str], dict[str, str]]:
     """The satexp command line and its environment."""
-    env = dict(os.environ)
     exe = shutil.which("satexp")
     if installed:
         if not exe:
             raise SystemExit("no satexp on PATH")
-        return [exe], env
-    env["PYTHONPATH"] = str(ROOT / "src") + (os.pathsep + env["PYTHONPATH"] if env.get("PYTHONPATH") else "")
-    return [sys.executable, "-m", "satexp.cli"], env
-
-
-def time_once(argv: list[str], env: dict[str, str]) -> float:
-    """Wall time of one subprocess [s]; raises if it fails."""
-    t0 = time.perf_counter()
-    r = subprocess.run(argv, env=env, capture_output=True, text=True, check=False)
-    dt = time.perf_counter() - t0
-    if r.returncode != 0:
-        raise SystemExit(f"failed ({r.returncode}): {' '.join(argv)}\n{r.stderr}")
-    return dt
+        return [exe], dict(os.environ)
+    return [sys.executable, "-m", "satexp.cli"], cli_env()
 
 
 def main() -> int:

@@ -16,19 +16,18 @@ Goals:
 
 from __future__ import annotations
 
-import os
 import shutil
 import statistics
-import subprocess
 import sys
-import tempfile
 import time
-from pathlib import Path
 from typing import Callable
 
 import numpy as np
 
-sys.path.insert(0, str(Path(__file__).resolve().parents[1] / "src"))
+import _timing
+from _timing import ROOT
+
+sys.path.insert(0, str(ROOT / "src"))
 
 from satexp.core import params  # noqa: E402
 from satexp.engines import simulate  # noqa: E402
@@ -162,23 +161,9 @@ def callgrind_per_step() -> float | None:
     """Instructions per sample step of ``sx_sim_run`` (callgrind; None without valgrind)."""
     if not shutil.which("valgrind") or not shutil.which("cc"):
         return None
-    root = Path(__file__).resolve().parents[1]
-    lib_a = root / "build" / "libsatexp.a"
-    if not lib_a.is_file():
+    if not (ROOT / "build" / "libsatexp.a").is_file():
         return None
-    with tempfile.TemporaryDirectory() as d:
-        exe = Path(d) / "bench"
-        subprocess.run(["cc", "-std=c99", "-O2", "-ffp-contract=off", f"-I{root / 'csrc'}",
-                        str(root / "benchmarks" / "sx_bench_step.c"), str(lib_a), "-lm", "-o", str(exe)], check=True)
-        counts = []
-        for n in (2001, 12001):
-            out = Path(d) / f"cg.{n}"
-            r = subprocess.run(["valgrind", "--tool=callgrind", f"--callgrind-out-file={out}",
-                                "--toggle-collect=sx_sim_run", str(exe), str(n)],
-                               capture_output=True, text=True, check=True, env={**os.environ, "LC_ALL": "C"})
-            line = [ln for ln in r.stderr.splitlines() if "Collected" in ln][-1]
-            counts.append(int(line.split(":")[-1].strip()))
-        return (counts[1] - counts[0]) / 10000
+    return _timing.callgrind_per_step(ROOT)
 
 
 def main_callgrind() -> None:

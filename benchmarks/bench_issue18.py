@@ -24,46 +24,30 @@ from __future__ import annotations
 import argparse
 import os
 import statistics
-import subprocess
 import sys
 import tempfile
 import time
 from pathlib import Path
 
-ROOT = Path(__file__).resolve().parents[1]
+from _timing import ROOT, cli_env, time_once
+
 sys.path.insert(0, str(ROOT / "src"))
 
 CLI_GOAL, RATIO_GOAL, SWEEP_GOAL, SWEEP_RATIO_GOAL = 0.4, 2.0, 5.0, 1.25
 
 
-def _env() -> dict[str, str]:
-    env = dict(os.environ)
-    env.pop("PYTHONDONTWRITEBYTECODE", None)  # a user's interpreter caches bytecode; time that, not compiling
-    env["PYTHONPATH"] = str(ROOT / "src") + (os.pathsep + env["PYTHONPATH"] if env.get("PYTHONPATH") else "")
-    return env
-
-
-def _wall(argv: list[str], env: dict[str, str]) -> float:
-    t0 = time.perf_counter()
-    r = subprocess.run(argv, env=env, capture_output=True, text=True, check=False)
-    dt = time.perf_counter() - t0
-    if r.returncode != 0:
-        raise SystemExit(f"failed ({r.returncode}): {' '.join(argv)}\n{r.stderr}")
-    return dt
-
-
 def cli(repeat: int) -> tuple[float, float, float, float]:
     """Medians: no-record, recorded, `python -c pass`, `python -c 'import numpy'` [s]."""
-    env = _env()
+    env = cli_env(cache_bytecode=True)
     base = [sys.executable, "-m", "satexp.cli", "run", "flexible_sine"]
     times: dict[str, list[float]] = {"off": [], "rec": [], "bare": [], "numpy": []}
     with tempfile.TemporaryDirectory(prefix="satexp-bench-") as tmp:
-        _wall([*base, "--runs-dir", tmp], env)  # warm: bytecode, page cache (not timed)
+        time_once([*base, "--runs-dir", tmp], env)  # warm: bytecode, page cache (not timed)
         for _ in range(repeat):
-            times["off"].append(_wall([*base, "--no-record", "--runs-dir", tmp], env))
-            times["rec"].append(_wall([*base, "--runs-dir", tmp], env))
-            times["bare"].append(_wall([sys.executable, "-c", "pass"], env))
-            times["numpy"].append(_wall([sys.executable, "-c", "import numpy"], env))
+            times["off"].append(time_once([*base, "--no-record", "--runs-dir", tmp], env))
+            times["rec"].append(time_once([*base, "--runs-dir", tmp], env))
+            times["bare"].append(time_once([sys.executable, "-c", "pass"], env))
+            times["numpy"].append(time_once([sys.executable, "-c", "import numpy"], env))
     med = {k: statistics.median(v) for k, v in times.items()}
     return med["off"], med["rec"], med["bare"], med["numpy"]
 
