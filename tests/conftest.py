@@ -20,6 +20,14 @@ from satexp.core.result import SimResult  # noqa: E402
 # the Makefile targets); the C driver csrc/tests/sx_driver.c covers full ones.
 SHORT = os.environ.get("SATEXP_TEST_SHORT") == "1"
 
+# `make sanitize` preloads the ASan runtime, which refuses CasADi's dlopen of its IPOPT plugin
+# (RTLD_DEEPBIND, google/sanitizers#611): what loads IPOPT (the floor, a verdicts row's floor, the
+# README's `satexp floor` / `satexp report`) is third-party code there and is left out -- there and only
+# there; `make test` runs it.  The CasADi models (tests/test_optimize_models.py) still run under the sanitizers.
+UNDER_ASAN = "libasan" in os.environ.get("LD_PRELOAD", "")
+needs_ipopt = pytest.mark.skipif(UNDER_ASAN, reason="IPOPT cannot be loaded under the ASan runtime (RTLD_DEEPBIND)")
+"""Mark (``pytestmark = needs_ipopt``) of a test that loads CasADi's IPOPT plugin: skipped under ASan."""
+
 
 def horizon(full: float) -> float:
     """The horizon a test uses: ``full``, or 0.5 s in short mode."""

@@ -4,7 +4,6 @@ discretisation inside the limits, converges as dt is halved; stored as a run; fa
 from __future__ import annotations
 
 import json
-import os
 import sqlite3
 from pathlib import Path
 
@@ -13,11 +12,9 @@ import pytest
 
 pytest.importorskip("casadi")
 
-# `make sanitize` preloads the ASan runtime, which refuses CasADi's dlopen of its IPOPT plugin
-# (RTLD_DEEPBIND, google/sanitizers#611): the floor is third-party code there, and these tests run
-# in `make test`; the CasADi models (tests/test_optimize_models.py) still run under the sanitizers.
-pytestmark = pytest.mark.skipif("libasan" in os.environ.get("LD_PRELOAD", ""),
-                                reason="IPOPT cannot be loaded under the ASan runtime (RTLD_DEEPBIND)")
+from conftest import needs_ipopt  # noqa: E402
+
+pytestmark = needs_ipopt  # IPOPT under the ASan runtime of `make sanitize`: see tests/conftest.py
 
 import satexp  # noqa: E402
 from satexp.cli import main  # noqa: E402

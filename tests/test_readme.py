@@ -32,16 +32,15 @@ from dataclasses import dataclass
 from pathlib import Path
 
 import pytest
-from conftest import require_core
+from conftest import UNDER_ASAN, require_core
 
 ROOT = Path(__file__).resolve().parents[1]
 README = ROOT / "README.md"
 NOT_RUN = {"make": "the build this test runs in", "make test": "the test suite this test is part of"}
-UNDER_ASAN = "libasan" in os.environ.get("LD_PRELOAD", "")
 NEEDS_IPOPT = ("satexp floor", "satexp report")
 """Commands that load CasADi's IPOPT plugin (the floor, and the report's floor column): under the ASan runtime of
 ``make sanitize`` that plugin cannot be loaded (RTLD_DEEPBIND, google/sanitizers#611), so there -- and only there --
-they are left out, as tests/test_floor.py is; ``make test`` runs them."""
+they are left out (``conftest.UNDER_ASAN``), as tests/test_floor.py is; ``make test`` runs them."""
 
 
 @dataclass

@@ -7,17 +7,15 @@ simulator, the floor is IPOPT's solution of the discretised problem)."""
 from __future__ import annotations
 
 import json
-import os
 from pathlib import Path
 
 import pytest
 
 pytest.importorskip("optuna")
 pytest.importorskip("casadi")
-# The row's floor loads CasADi's IPOPT plugin, which cannot be loaded under the ASan runtime of `make sanitize`
-# (RTLD_DEEPBIND, google/sanitizers#611), as tests/test_floor.py says; `make test` runs this test.
-pytestmark = pytest.mark.skipif("libasan" in os.environ.get("LD_PRELOAD", ""),
-                                reason="IPOPT cannot be loaded under the ASan runtime (RTLD_DEEPBIND)")
+from conftest import needs_ipopt  # noqa: E402
+
+pytestmark = needs_ipopt  # the row's floor loads IPOPT, refused under the ASan runtime: see tests/conftest.py
 
 from satexp.cli import main  # noqa: E402
 from satexp.optimize import verdicts as vd  # noqa: E402
