@@ -109,3 +109,19 @@ def fast(p: Any, x: Vec, zeta_bar: Vec) -> tuple[Vec, Vec, Vec]:
     e2 = eps * eps
     zeta = list(x[2:6])
     return zeta, [e2 * (zeta[i] + zeta_bar[i]) for i in range(2)], [eps * zeta[2 + i] for i in range(2)]
+
+
+def casadi_model(p: Any) -> Any:
+    """The CasADi model for ``satexp floor`` (:mod:`._casadi`): only the slow loop q_r'' = -d q_r' + g tau
+    (6.6); the fast subsystem (6.8) is driven by its own channel tau_F and never reaches q_r, so it cannot
+    change the position error; x = [q_r, q_r'], u = [tau]."""
+    import numpy as np
+
+    from ._casadi import CasadiModel, vertcat
+
+    fl = p.flexible
+
+    def rhs(t: Any, x: Any, u: Any) -> Any:  # Appendix A flexibleR_dyn, (6.6)
+        return vertcat(x[1], -fl.d * x[1] + fl.g * u[0])
+
+    return CasadiModel("flexible", 2, 1, 1, rhs, np.array([p.x0[0], p.x0[1]], dtype=float))

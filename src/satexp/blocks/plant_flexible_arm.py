@@ -128,3 +128,29 @@ def fast(p: Any, x: Vec, zeta_bar: Vec) -> tuple[Vec, Vec, Vec]:
     e2 = eps * eps
     zeta = [x[2] / e2 - zeta_bar[0], x[3] / e2 - zeta_bar[1], x[4] / eps, x[5] / eps]
     return zeta, [x[2], x[3]], [x[4], x[5]]
+
+
+def casadi_model(p: Any) -> Any:
+    """The CasADi model of (6.45) for ``satexp floor`` (:mod:`._casadi`): M q'' + D q' + K q = B tau,
+    x = [q_r, q_r', q_f1, q_f2, q_f1', q_f2'], u = [tau] (the one joint torque)."""
+    import casadi as ca
+    import numpy as np
+
+    from ._casadi import CasadiModel, vertcat
+
+    fa = p.flexible_arm
+    M = np.array(fa.M, dtype=float).reshape(3, 3)
+    D = np.array(fa.D, dtype=float).reshape(3, 3)
+    K = np.array(fa.K, dtype=float).reshape(3, 3)
+    B = np.array(fa.B, dtype=float)
+    Mi = np.linalg.inv(M)
+    MiD, MiK, MiB = Mi @ D, Mi @ K, Mi @ B
+
+    def rhs(t: Any, x: Any, u: Any) -> Any:  # (6.45)
+        q = vertcat(x[0], x[2], x[3])
+        qd = vertcat(x[1], x[4], x[5])
+        qdd = ca.DM(MiB) * u[0] - ca.mtimes(ca.DM(MiD), qd) - ca.mtimes(ca.DM(MiK), q)
+        return vertcat(x[1], qdd[0], x[4], x[5], qdd[1], qdd[2])
+
+    x0 = np.array([p.x0[0], p.x0[1], *fa.qf0, *fa.qf_dot0], dtype=float)
+    return CasadiModel("flexible_arm", 6, 1, 1, rhs, x0)

@@ -74,3 +74,17 @@ def affine(p: Any, x: Vec) -> tuple[float, float]:
 
 lagrange = None
 fast = None
+
+
+def casadi_model(p: Any) -> Any:
+    """The CasADi model of (3.30) for ``satexp floor``: x = [x1, x2], u = [tau] (:mod:`._casadi`)."""
+    import numpy as np
+
+    from ._casadi import CasadiModel, vertcat
+
+    q = p.pendulum
+
+    def rhs(t: Any, x: Any, u: Any) -> Any:  # (3.30)
+        return vertcat(x[1], -q.a * x[0] * x[0] * x[0] - q.b * x[1] + q.g * u[0])
+
+    return CasadiModel("pendulum", 2, 1, 1, rhs, np.array([p.x0[0], p.x0[1]], dtype=float))

@@ -121,3 +121,31 @@ def lagrange(p: Any, x: Vec, a: Vec, b: Vec) -> Vec:
     Ma = mat_vec(M(tl, x[0:2]), 2, 2, a)
     Vb = mat_vec(Vm(tl, x[0:2], x[2:4]), 2, 2, b)
     return [Ma[0] + Vb[0], Ma[1] + Vb[1]]
+
+
+def casadi_model(p: Any) -> Any:
+    """The CasADi model of (4.1), (4.25) with the disturbance (4.27) as a function of t, for ``satexp floor``:
+    x = [q1, q2, q1', q2'], u = [tau1, tau2] (:mod:`._casadi`)."""
+    import casadi as ca
+    import numpy as np
+
+    from ._casadi import CasadiModel, vertcat
+
+    tl = p.twolink
+    a, b = tl.m2 * tl.l2 * tl.l2, tl.m2 * tl.l1 * tl.l2
+    m11c = (tl.m1 + tl.m2) * tl.l1 * tl.l1 + a
+
+    def rhs(t: Any, x: Any, u: Any) -> Any:  # (4.1) with G = 0, Sec. 4.4's M, Vm; tau_d (4.27)
+        c2, s2 = ca.cos(x[1]), ca.sin(x[1])
+        m11, m12, m22 = m11c + 2.0 * b * c2, a + b * c2, a
+        s = b * s2
+        qd1, qd2 = x[2], x[3]
+        v1 = -s * qd2 * qd1 + -s * (qd1 + qd2) * qd2
+        v2 = s * qd1 * qd1
+        td1 = tl.td_amp[0] * ca.sin(tl.td_omega * t)
+        td2 = tl.td_amp[1] * ca.cos(tl.td_omega * t)
+        r1, r2 = u[0] - v1 - td1, u[1] - v2 - td2
+        det = m11 * m22 - m12 * m12
+        return vertcat(qd1, qd2, (m22 * r1 - m12 * r2) / det, (m11 * r2 - m12 * r1) / det)
+
+    return CasadiModel("twolink", 4, 2, 2, rhs, np.array(p.x0[:4], dtype=float), time_varying=True)

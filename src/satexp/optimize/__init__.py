@@ -6,7 +6,8 @@
 * :mod:`~satexp.optimize.floor` -- :func:`~satexp.optimize.floor.floor`: direct optimal
   control (CasADi + IPOPT) in the simulator's own discretisation, warm-started from the
   best controller;
-* :mod:`~satexp.optimize.models` -- the CasADi plant models.
+* :mod:`~satexp.optimize.models` -- the CasADi plant models: each plant block's ``casadi_model``,
+  found through the block registry, and the simulator's RK4 step on it.
 
 Optuna and CasADi are imported only inside the functions that need them.
 """
