@@ -738,3 +738,36 @@ def test_a_reused_pid_is_shown_as_crashed(tmp_path: Path) -> None:
     finally:
         other.kill()
         other.wait()
+
+
+HALF_SENT = r"""
+import os, signal, struct, sys, time
+from satexp.runs.sweep import LocalPool
+
+def half_result(i):
+    if i == 0:  # part of a result message in the pool's result pipe, then the worker dies
+        os.write(LP.pool._result_queue._writer.fileno(), struct.pack("!i", 100000) + b"partial")
+        os.kill(os.getpid(), signal.SIGKILL)
+    time.sleep(60)
+    return i
+
+if __name__ == "__main__":
+    LP = LocalPool(2)
+    fs = [LP.submit(half_result, i) for i in range(4)]
+    time.sleep(1.0)
+    for f in fs:  # as an interrupted sweep does: cancel, then abort
+        f.cancel()
+    LP.close(abort=True)
+    print("aborted", flush=True)
+"""
+
+
+def test_a_worker_killed_while_sending_its_result_does_not_hang_the_exit(tmp_path: Path) -> None:
+    """The pool's manager thread would wait for the rest of the message for ever, and the interpreter's exit
+    joins it (an interrupted ``--record all`` sweep, SIGTERM): abort ends it, and the process exits by itself."""
+    script = tmp_path / "half_sent.py"
+    script.write_text(HALF_SENT)
+    t0 = time.monotonic()
+    r = subprocess.run([sys.executable, str(script)], env=env_with_src(), capture_output=True, text=True, timeout=30)
+    assert r.returncode == 0 and r.stdout.strip() == "aborted" and r.stderr == "", r
+    assert time.monotonic() - t0 < 15, r

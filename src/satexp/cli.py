@@ -1635,15 +1635,34 @@ def _script() -> int:  # pragma: no cover - the console script and `python -m sa
     signal.signal(signal.SIGINT, signal.SIG_IGN)
     signal.signal(signal.SIGTERM, signal.SIG_IGN)
     if rc == EXIT_INTERRUPTED:
-        # Everything is recorded by now (rows, files, the message).  An interrupted sweep may have stopped its
-        # pool workers in the middle of sending a result: concurrent.futures' exit hook would then join a queue
-        # thread that waits forever for the rest of that message.  So an interrupted process ends here.
-        import os
+        _exit_watchdog(rc)
+    return rc
 
+
+EXIT_GRACE_S = 10.0
+"""How long an interrupted process may take to exit before :func:`_exit_watchdog` ends it."""
+
+
+def _exit_watchdog(rc: int, grace_s: float = EXIT_GRACE_S) -> None:  # pragma: no cover - a last resort
+    """The last resort of an interrupted process: ``os._exit(rc)`` if the interpreter has not exited ``grace_s`` later.
+
+    Everything is recorded by then (rows, files, the message).  The interpreter's exit joins the
+    threads of concurrent.futures, which an interrupted sweep leaves ended
+    (:meth:`satexp.runs.sweep.LocalPool.abort`: a pool worker stopped in the middle of sending a result
+    no longer leaves its manager thread waiting for the rest for ever); should an exit hook still
+    wait on a stopped process, this daemon timer ends the process with the same status.
+    """
+    import os
+    import threading
+
+    def end() -> None:
         sys.stdout.flush()
         sys.stderr.flush()
         os._exit(rc)
-    return rc
+
+    t = threading.Timer(grace_s, end)
+    t.daemon = True
+    t.start()
 
 
 if __name__ == "__main__":  # pragma: no cover

@@ -366,7 +366,12 @@ class LocalPool:
         return "; ".join(out) or "a worker process died"
 
     def abort(self) -> None:
-        """Kill the workers and drop the pool without waiting on it (safe on a broken pool)."""
+        """Kill the workers and drop the pool without waiting on it (safe on a broken pool).
+
+        In this order: shut the executor down without joining (its futures cancelled, its manager
+        thread woken), kill the workers, unblock the call-queue feeder, then make sure the manager
+        thread ends -- :func:`_end_manager` -- since the interpreter's exit hook joins it.
+        """
         pool, self.pool = self.pool, None
         if pool is None:
             return
@@ -374,12 +379,20 @@ class LocalPool:
 
         procs = dict(self.procs)
         procs.update(getattr(pool, "_processes", None) or {})
+        # what shutdown() drops: the manager thread, the work items it owns, the queues
+        manager = getattr(pool, "_executor_manager_thread", None)
+        items = getattr(pool, "_pending_work_items", None)
+        results = getattr(pool, "_result_queue", None)
+        q = getattr(pool, "_call_queue", None)
+        try:  # first, so the manager sees the shutdown (and drops the cancelled futures) before a dead worker
+            pool.shutdown(wait=False, cancel_futures=True)
+        except Exception:  # noqa: BLE001 - a broken pool may fail in its own bookkeeping
+            pass
         for p in procs.values():
             try:
                 p.kill()
             except (OSError, ValueError, AttributeError):
                 pass
-        q = getattr(pool, "_call_queue", None)
         reader = getattr(q, "_reader", None)
         if reader is not None:  # unblock the feeder thread, which writes to a pipe no worker reads any more
 
@@ -391,15 +404,12 @@ class LocalPool:
                     pass
 
             threading.Thread(target=drain, daemon=True, name="satexp-pool-drain").start()
-        try:
-            pool.shutdown(wait=False, cancel_futures=True)
-        except Exception:  # noqa: BLE001 - a broken pool may fail in its own bookkeeping
-            pass
         for p in procs.values():
             try:
                 p.join(timeout=2.0)
             except (OSError, ValueError, AttributeError, AssertionError):
                 pass
+        _end_manager(manager, items, results)
 
     def restart(self) -> None:
         """Abort this pool and open a fresh one."""
@@ -415,6 +425,46 @@ class LocalPool:
         if self.pool is not None:  # kept until done: an interrupt here can still abort it
             self.pool.shutdown(wait=True, cancel_futures=True)
             self.pool = None
+
+
+def _end_manager(manager: Any, items: Any, results: Any, wait_s: float = 1.0) -> None:
+    """End a killed pool's manager thread, which the interpreter's exit hook joins.
+
+    A worker stopped in the middle of sending a result leaves part of a message in the result
+    pipe: the manager then waits in ``recv()`` for the rest of it for ever, since this process
+    holds a write end of that pipe too (a ``--record all`` sweep hit by SIGTERM: most times, its
+    results being large; first seen under ASan).
+    When the manager has not ended ``wait_s`` after its workers died, it is blocked there: the work
+    items already cancelled are dropped (the pool would otherwise fail setting their exception,
+    ``InvalidStateError``, in its own thread) and our write end is closed, so the ``recv()`` meets
+    end-of-file and the manager marks the pool broken and returns.
+
+    Parameters
+    ----------
+    manager : threading.Thread or None
+        The pool's ``_executor_manager_thread``.
+    items : dict or None
+        The pool's ``_pending_work_items`` (work id -> item with its ``future``).
+    results : multiprocessing.SimpleQueue or None
+        The pool's ``_result_queue``.
+    wait_s : float
+        How long the manager may take to end by itself.
+    """
+    if manager is None or not manager.is_alive():
+        return
+    manager.join(wait_s)
+    if not manager.is_alive():
+        return
+    if items is not None:
+        for wid in [w for w, it in list(items.items()) if it.future.cancelled()]:
+            items.pop(wid, None)
+    writer = getattr(results, "_writer", None)
+    if writer is not None:
+        try:
+            writer.close()
+        except OSError:  # pragma: no cover
+            pass
+    manager.join(wait_s)
 
 
 MAX_POOL_RESTARTS = 2  # a sweep whose workers keep dying stops as failed, keeping what completed
