@@ -434,7 +434,7 @@ def floor(experiment: str, cases: list[str] | None = None, seed: int | str | Non
           overrides: Any = (), engine: str = "c", weights: list[float] | None = None,
           runs_dir: Any = None, record: bool = False, warm: bool = True, tol: float = 1e-9,
           max_iter: int = 1000, verbose: bool = False, argv: list[str] | None = None,
-          jit: bool | None = None) -> FloorRun:
+          jit: bool | None = None, warm_sets: Any = ()) -> FloorRun:
     """The optimal-control floor of an experiment's comparison, beside its controllers.
 
     Parameters
@@ -459,6 +459,9 @@ def floor(experiment: str, cases: list[str] | None = None, seed: int | str | Non
         Also write the Rerun recording (needs ``runs_dir``).
     warm : bool
         Warm-start IPOPT from the best controller (default); False: zero input.
+    warm_sets : iterable of iterables of str, optional
+        More warm-start candidates: the same cases run again with each of these ``--set`` lists
+        added (e.g. their tuned gains), so that the floor never ends above any of them either.
     tol, max_iter, verbose : IPOPT's options.
     argv : list of str, optional
         The command line (for ``env.json``).
@@ -501,9 +504,23 @@ def floor(experiment: str, cases: list[str] | None = None, seed: int | str | Non
         ctrl[c] = {"J": J, "e_rms": float(o.metrics.get("e_rms", math.nan)), "status": o.result.status}
         if full and J < best_J:
             best, best_J = c, J
+    best_out = out.cases[best] if best is not None else None
+    for i, alt in enumerate(warm_sets or ()):
+        alt_sets = sets + _overrides(alt)
+        reqa = runs.make_request(spec, seed=seed, engine=engine, cases=names, sets=alt_sets)
+        outa = runs.compute(runs.RunRequest(reqa.experiment, reqa.seed, reqa.engine,
+                                            {c: reqa.cases[c] for c in names}, {c: "" for c in names}, [],
+                                            dict(reqa.meta), list(alt_sets)))
+        for c, o in outa.cases.items():
+            if o.result.status != "ok" or o.result.n != p.n_samples:
+                continue
+            Uc, Xc = controller_sequences(o.params, o.result.signals)
+            J = position_cost(Xc[:, : m.nj] - yd[: Xc.shape[0]], w)
+            if J < best_J:
+                best, best_J, best_out = f"{c} (warm set {i})", J, o
     wst = None
-    if warm and best is not None:
-        wst = controller_sequences(out.cases[best].params, out.cases[best].result.signals)
+    if warm and best_out is not None:
+        wst = controller_sequences(best_out.params, best_out.result.signals)
     sol = solve(p, wst, weights=weights, tol=tol, max_iter=max_iter, verbose=verbose, jit=jit)
     for c, d in ctrl.items():
         d["ratio"] = d["e_rms"] / sol.e_rms if sol.e_rms > 0 else math.inf

@@ -229,6 +229,7 @@ def compute_row(cmp: Comparison, runs_dir: Path, workers: int | None = None, tri
                "overrides": sets, "sets": sets, "controllers": ctrl,
                "floor": {"e_rms": float(sol.e_rms), "status": str(getattr(sol, "status", "")),
                          "warm_from": fr.best}}
+    _floor_below(cmp, row, sets)
     if src is not None:
         for c, s in cmp.pairs:
             d = row["controllers"][c]
@@ -262,6 +263,35 @@ def compute_row(cmp: Comparison, runs_dir: Path, workers: int | None = None, tri
     return row
 
 
+def _means(row: dict[str, Any]) -> list[float]:
+    out = []
+    for d in row["controllers"].values():
+        for h in (d.get("text"), d.get("tuned"), _hold(d.get("unchanged"))):
+            if h and h.get("mean") is not None:
+                out.append(float(h["mean"]))
+    return out
+
+
+def _floor_below(cmp: Comparison, row: dict[str, Any], sets: list[str]) -> None:
+    """Re-solve the floor warm-started from the tuned gains too, where a tuned controller lies below it.
+
+    The first solve is warm-started from the best controller at the text's gains; a tuned one can
+    lie below the local optimum IPOPT finds from there (or below IPOPT's tolerance where the least
+    error is ~0), which no floor may.  Every tuned gain set is then a warm-start candidate.
+    """
+    from . import floor as floor_mod
+
+    fl = float(row["floor"]["e_rms"])
+    seen = _means(row)
+    if not seen or min(seen) >= fl * (1 - 1e-9) or row["floor"].get("warm_sets"):
+        return
+    alts = [list(d["overrides"]) for d in row["controllers"].values() if d.get("overrides")]
+    fr = floor_mod.floor(cmp.experiment, cases=list(cmp.cases), overrides=sets, warm_sets=[sum(alts, [])])
+    sol = fr.solution
+    row["floor"] = {"e_rms": float(sol.e_rms), "status": str(getattr(sol, "status", "")), "warm_from": fr.best,
+                    "warm_sets": "tuned", "first_solve": row["floor"]}
+
+
 def _ci(h: dict[str, Any] | None) -> str:
     if not h or h.get("mean") is None:
         return "diverged" if h else "—"
@@ -271,9 +301,16 @@ def _ci(h: dict[str, Any] | None) -> str:
     return f"{h['mean']:.4g} ± {max(h['mean'] - lo, hi - h['mean']):.2g}"
 
 
+FLOOR_ZERO = 1e-6
+"""A floor below this RMS error [rad] is "exact tracking is feasible" (the least error is ~0, down to
+IPOPT's tolerance): no ratio to it is shown."""
+
+
 def _ratio(h: dict[str, Any] | None, fl: float) -> str:
     if not h or h.get("mean") is None or not (fl > 0):
         return "—"
+    if fl < FLOOR_ZERO:
+        return "n/a (floor ≈ 0)"
     return f"{h['mean'] / fl:.3g}"
 
 
