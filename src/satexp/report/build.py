@@ -177,6 +177,10 @@ def _instruments(chapters: list[Chapter], actuators: bool, runs_dir: Path, t_fin
                     if not isinstance(nz, adapter.Pending):
                         defs.append(SweepDef(f"act-noise-{plant}-{m}-{c}", "actuators", (case,), (),
                                              extra + tuple(nz) + user, "main", "none"))
+                        t = ask("tuned", "actuators", f"{plant}-sat_{c}")
+                        if not isinstance(t, adapter.Pending):  # tuned on m = 1 without noise, then noise on
+                            defs.append(SweepDef(f"act-tuned_noise-{plant}-{m}-{c}", "actuators", (case,), (),
+                                                 extra + tuple(t) + tuple(nz) + user, "main", "none"))
     return got, defs
 
 
@@ -472,8 +476,11 @@ def _actuators(agg: _Agg, runs_root: Path, sets: list[str], floor_cache: dict[st
                 case = f"{plant}-{base}_{c}"
                 retuned = case + (f"@{m}" if extra else "")
                 for kind, src, ask in (("tuned", f"{plant}-sat_{c}", "tuned"), ("retuned", retuned, "tuned"),
-                                       ("noise", case, "noise")):
+                                       ("noise", case, "noise"), ("tuned_noise", case, "noise")):
                     v = instruments.get(f"{ask}/actuators/{src}", adapter.Pending())
+                    if kind == "tuned_noise" and not isinstance(v, adapter.Pending):
+                        t = instruments.get(f"tuned/actuators/{plant}-sat_{c}", adapter.Pending())
+                        v = t if isinstance(t, adapter.Pending) else list(t) + list(v)
                     k = f"act-{kind}-{plant}-{m}-{c}"
                     if isinstance(v, adapter.Pending) or k not in agg.ids:
                         cols[f"{c}_{kind}"], col_stats[f"{c}_{kind}"] = str(v), None
@@ -487,12 +494,43 @@ def _actuators(agg: _Agg, runs_root: Path, sets: list[str], floor_cache: dict[st
                          "col_stats": col_stats})
         tables.append({"plant": plant, "label": plabel, "rows": rows})
     helps = [f"{t['label']}: {r['label']}" for t in tables for r in t["rows"] if r["test"]["passed"]]
-    noise = instruments.get("noise/actuators/pend-gain_pd", adapter.Pending())
     return {"tables": tables, "nn_better": helps,
             "sweeps": {k: v for k, v in agg.ids.items() if k.startswith("act")},
             "quotes": [{"section": q.section, "text": q.text} for q in QUOTES["actuators"]],
-            "noise_statement": (str(noise) if isinstance(noise, adapter.Pending) else
-                                "with the noise block's stated level (columns 'with noise')")}
+            "noise_statement": _noise_statement(tables, instruments)}
+
+
+def _noise_statement(tables: list[dict[str, Any]], instruments: dict[str, Any]) -> str:
+    """Which of the two readings holds under the stated noise at m = 0.5, from the pendulum's numbers:
+    "the NN (text gains) halves the PD's error" or "a high-gain PD tuned for m = 1 is unaffected"."""
+    noise = instruments.get("noise/actuators/pend-gain_pd", adapter.Pending())
+    if isinstance(noise, adapter.Pending):
+        return f"{noise}. So which of the two readings holds under noise is not answered by this report yet"
+    pend = next((t for t in tables if t["plant"] == "pend"), None)
+    rows = {r["model"]: r for r in pend["rows"]} if pend else {}
+
+    def mean(model: str, col: str) -> float:
+        st = (rows.get(model, {}).get("col_stats") or {}).get(col)
+        e = (st or {}).get("stats", {}).get("e_rms") if st else None
+        return float(e["mean"]) if e else math.nan
+
+    nn_text, pd_text = mean("gain", "nn_noise"), mean("gain", "pd_noise")
+    pd_hi, nn_hi = mean("gain", "pd_tuned_noise"), mean("gain", "nn_tuned_noise")
+    pd_hi0 = mean("sat", "pd_tuned_noise")
+    if not all(math.isfinite(v) for v in (nn_text, pd_text, pd_hi, pd_hi0)):
+        return ("with the noise block's stated level (" + " ".join(noise) + "): some noise runs are missing, "
+                "so the question is not answered here")
+    best = min((pd_hi, "the PD tuned for m = 1"), (nn_text, "the NN at the text's gains"),
+               (nn_hi, "the NN tuned for m = 1"), (pd_text, "the PD at the text's gains"),
+               key=lambda x: x[0] if math.isfinite(x[0]) else math.inf)
+    return (f"with the stated noise ({' '.join(noise)}), pendulum at m = 0.5: PD at the text's gains "
+            f"{pd_text:.4g}, NN at the text's gains {nn_text:.4g} (NN/PD {nn_text / pd_text:.3g}); the PD tuned "
+            f"for m = 1 (no noise) {pd_hi:.4g} (at m = 1 with the same noise {pd_hi0:.4g}), the NN tuned for m = 1 "
+            f"{nn_hi:.4g}. The lowest is {best[1]}; the high-gain PD is "
+            + ("unaffected by m = 0.5 under noise too (within 10 % of its m = 1 figure)"
+               if pd_hi <= 1.1 * pd_hi0 else f"{pd_hi / pd_hi0:.3g}x worse at m = 0.5 than at m = 1 under noise")
+            + (", and the NN's halving of the PD's error (text gains) "
+               + ("holds" if nn_text <= 0.6 * pd_text else "does not hold") + " under noise")
 
 
 def _gain(ch: Chapter, agg: _Agg) -> dict[str, Any] | None:
