@@ -162,6 +162,8 @@ def noise_sets(experiment: str, case: str) -> list[str] | Pending:
 def row_sets(store: Path | None, experiment: str, case: str, row: str) -> list[str] | Pending:
     """The tuned ``--set`` lines of ``case`` in the stored ``satexp verdicts`` row ``row`` (e.g. the m = 0.3
     retuning ``act-pend-gain03``, whose cases are the m = 0.5 ones with ``actuator.slope=0.3``), or Pending."""
+    if _api("tuned_overrides") is None:
+        return Pending()
     if store is None:
         return Pending(f"not tuned here (`satexp verdicts --rows {row}`)")
     try:

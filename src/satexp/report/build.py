@@ -530,7 +530,7 @@ def _noise_statement(tables: list[dict[str, Any]], instruments: dict[str, Any]) 
             + ("unaffected by m = 0.5 under noise too (within 10 % of its m = 1 figure)"
                if pd_hi <= 1.1 * pd_hi0 else f"{pd_hi / pd_hi0:.3g}x worse at m = 0.5 than at m = 1 under noise")
             + (", and the NN's halving of the PD's error (text gains) "
-               + ("holds" if nn_text <= 0.6 * pd_text else "does not hold") + " under noise")
+               + ("holds" if nn_text <= 0.6 * pd_text else "does not hold") + " under noise"))
 
 
 def _gain(ch: Chapter, agg: _Agg) -> dict[str, Any] | None:
