@@ -41,6 +41,7 @@
  *   W0, WF0     [nw], [nwf]         (sx_sim_reset; NULL = zero)
  *   ref row     [nref] = [y_d (nj), y_d' (nj), y_d'' (nj)]
  *   columns     see sx_signals
+ * The work buffer also holds the sensor's state (nsens doubles, band-limited noise).
  */
 #ifndef SATEXP_H
 #define SATEXP_H
@@ -68,7 +69,8 @@ typedef enum sx_status {
     SX_E_LAW = 5,      /* tracking law unknown, or not available for this plant */
     SX_E_DIVERGED = 6, /* a state became NaN/Inf or left the bound */
     SX_E_STATE = 7,    /* call out of order (advance before output) */
-    SX_E_ACTUATOR = 8  /* unknown actuator kind */
+    SX_E_ACTUATOR = 8, /* unknown actuator kind */
+    SX_E_SENSOR = 9    /* unknown sensor kind */
 } sx_status;
 
 /* Message for a status code; never NULL, static storage. */
@@ -149,7 +151,20 @@ typedef enum sx_actuator_kind {
     SX_ACT_LOCK_IN_PLACE = 5 /* (1.1) until t_fail, then stuck at the last output (Sec. 7.2, Tao et al.) */
 } sx_actuator_kind;
 
+/* The sensor (measurement-noise) block on the measured state y = x + n_k
+ * (our extension, issue 15 item 4; the dissertation has none, docs/fidelity.md).
+ * The controller side (tracking law, NN input, fast loop) reads y; the plant
+ * integrates the true x; the signal x stays the true state. */
+typedef enum sx_sensor_kind {
+    SX_SENSOR_NONE = 0,       /* y = x (the text): no operation at all, bit-identical to no sensor */
+    SX_SENSOR_WHITE = 1,      /* n_k = sigma g(seed, k, i): zero-mean Gaussian white noise per component */
+    SX_SENSOR_BANDLIMITED = 2 /* first-order low-pass filtered white noise (AR(1)):
+                               * n_{k+1} = a n_k + sqrt(1 - a^2) sigma g(seed, k+1, i), a = exp(-2 pi fc dt),
+                               * n_0 = sigma g(seed, 0, i) (stationary, standard deviation sigma) */
+} sx_sensor_kind;
+
 typedef enum sx_fast_err_kind {
+
     SX_FASTERR_ZETA = 0,      /* learning signal of (6.35): zeta (the text) */
     SX_FASTERR_ZETA_TILDE = 1 /* zeta_tilde = zeta - zeta_hat (Appendix A) */
 } sx_fast_err_kind;
@@ -205,6 +220,15 @@ typedef struct sx_actuator_params {
     double t_fail;   /* lock-in-place failure time t_f [s] */
 } sx_actuator_params;
 
+typedef struct sx_sensor_params { /* the sensor block (sx_sensor_kind) */
+    sx_sensor_kind kind;
+    double sigma_q;    /* standard deviation of the noise on each joint's q [rad], >= 0 */
+    double sigma_qdot; /* on each q' [rad/s], >= 0 */
+    double sigma_fast; /* on each state beyond [q, q'] (the flexible modes / fast states), >= 0 */
+    double fc;         /* corner frequency [Hz] of the band-limited noise, 0 < fc < 1/(2 dt) */
+    long long seed;    /* the noise stream: g(seed, k, i) is a pure function of (seed, k, i) */
+} sx_sensor_params;
+
 typedef struct sx_controller_params { /* the tracking law */
     sx_law_kind law;
     double Kv[SX_MAX_J];  /* Kv (diag) */
@@ -254,6 +278,7 @@ typedef struct sx_params {
     sx_nn_params nn;       /* NN (Ch. 3/4) or NN_R (Ch. 6) */
     sx_fast_params fast;
     sx_nn_params nnf;      /* NN_F (Ch. 6) */
+    sx_sensor_params sensor; /* measurement noise on the controller's side (zero: none) */
 } sx_params;
 
 /* Sizes and state layout of one configuration (filled by sx_sim_sizes).
@@ -283,6 +308,7 @@ typedef struct sx_sizes {
     int work_len;/* doubles the caller must provide to sx_sim_init */
     int nlaw;    /* the law's continuous states (PID: nj integrators), part of nxc */
     int off_law; /* their offset: controller part = [fast estimator | law states] */
+    int nsens;   /* sensor state doubles (band-limited: nx, its noise n_k), in the work buffer */
 } sx_sizes;
 
 int sx_params_check(const sx_params *p);
@@ -302,6 +328,13 @@ int sx_actuator_nstate(const sx_actuator_params *a);
 int sx_actuator_reset(const sx_actuator_params *a, double *state);
 int sx_actuator_output(const sx_actuator_params *a, const double *state, double t, double u, double *tau);
 int sx_actuator_commit(const sx_actuator_params *a, double *state, double t, double u, double tau);
+
+/* The sensor's standard normal draw g(seed, k, i) for sample k, component i:
+ * a counter-based generator (splitmix64 finaliser of seed, k, i -> two 53-bit
+ * uniforms in (0, 1) -> Box-Muller, sqrt(-2 log u1) cos(2 pi u2)); the same
+ * numbers in any process (sx_sensor.c).  The noise of a sample is a pure
+ * function of (seed, k, i), so sx_sim_output stays idempotent. */
+double sx_sensor_gauss(long long seed, long k, int i);
 
 /* The two-link arm's model (Sec. 4.4, point masses at the link ends):
  *   M11 = (m1+m2) l1^2 + m2 l2^2 + 2 m2 l1 l2 cos q2
@@ -323,6 +356,7 @@ typedef struct sx_sample {
     double w_F, v_F, u_F, tau_F, delta_F, nnf_out, nnf_wnorm;
     double tip; /* tip position (reflected tip, Sec. 6.2): q_r for pinned-pinned modes */
     double u_i[SX_MAX_J]; /* PID integrator output u_i (law states, nlaw > 0) */
+    double y[SX_MAX_X];   /* the measured state y = x + n_k [nx] (a sensor kind other than none) */
 } sx_sample;
 
 /* Caller-provided signal columns, row-major [n_samples x width]; any may be
@@ -338,6 +372,7 @@ typedef struct sx_signals {
     double *tip;
     double *u_i; /* [nj], only where nlaw > 0 */
     double *extra[SX_MAX_EXTRA]; /* the signals the plant adds, in the order of sx_signal_table */
+    double *y;   /* [nx], only with a sensor kind other than none */
 } sx_signals;
 
 /* The signals a configuration writes, in order: name, width, and the byte
@@ -354,13 +389,14 @@ int sx_signal_table(const sx_params *p, sx_signal_info *out, int max, int *n);
 typedef struct sx_sim {
     sx_params p;
     sx_sizes z;
-    const void *plant_ops, *law_ops, *act_ops; /* private tables */
+    const void *plant_ops, *law_ops, *act_ops, *sens_ops; /* private tables */
     const double *V, *v0, *VF, *vF0; /* caller-owned first layers */
     double *state;  /* [nstate] */
     double *rkw;    /* [3*nrk] */
     double *sigma;  /* [L+1]  */
     double *sigmaF; /* [LF+1] */
     double *act;    /* [nact] actuator state */
+    double *sens;   /* [nsens] sensor state (band-limited noise) */
     double AS[16];  /* A_S = A_F - B_F K_F (6.32) */
     double KH[4];   /* Ktilde_ff^{-1} Hbar_ff^{-1}, for zeta_bar */
     double wnorm0, wfnorm0; /* ||W0||_F, ||WF0||_F */

@@ -15,6 +15,9 @@ extern const sx_actuator_ops sx_actuator_deadzone_ops;   /* sx_actuator.c */
 extern const sx_actuator_ops sx_actuator_backlash_ops;   /* sx_actuator.c */
 extern const sx_actuator_ops sx_actuator_rate_limit_ops; /* sx_actuator.c */
 extern const sx_actuator_ops sx_actuator_lock_ops;       /* sx_actuator.c */
+extern const sx_sensor_ops sx_sensor_none_ops;           /* sx_sensor.c */
+extern const sx_sensor_ops sx_sensor_white_ops;          /* sx_sensor.c */
+extern const sx_sensor_ops sx_sensor_bandlimited_ops;    /* sx_sensor.c */
 
 const sx_plant_ops *sx_plant_lookup(int kind)
 {
@@ -45,6 +48,16 @@ const sx_actuator_ops *sx_actuator_lookup(int kind)
     case SX_ACT_BACKLASH: return &sx_actuator_backlash_ops;
     case SX_ACT_RATE_LIMIT: return &sx_actuator_rate_limit_ops;
     case SX_ACT_LOCK_IN_PLACE: return &sx_actuator_lock_ops;
+    }
+    return NULL;
+}
+
+const sx_sensor_ops *sx_sensor_lookup(int kind)
+{
+    switch ((sx_sensor_kind)kind) {
+    case SX_SENSOR_NONE: return &sx_sensor_none_ops;
+    case SX_SENSOR_WHITE: return &sx_sensor_white_ops;
+    case SX_SENSOR_BANDLIMITED: return &sx_sensor_bandlimited_ops;
     }
     return NULL;
 }

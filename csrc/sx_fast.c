@@ -16,7 +16,9 @@
  * Quasi-steady state (Sec. 6.2):
  *   zeta_bar = KH (-Vbar_fr1 q_r' + Bbar_f1 tau_bar),  KH = Ktilde_ff^{-1} Hbar_ff^{-1};
  * zeta, q_f and q_f' from the plant (reduced: q_f = eps^2 (zeta1 + zeta_bar) (6.9)).
- * Controller state: zeta_hat [4] (continuous); u_F of the previous sample. */
+ * Controller state: zeta_hat [4] (continuous); u_F of the previous sample.
+ * x is what the controller measures (the sensor's y, or the state itself);
+ * the signals tip, qf and qf_dot are from the true state. */
 #include <math.h>
 #include "sx_internal.h"
 
@@ -75,7 +77,12 @@ void sx_fast_output(sx_sim *sim, const double *x)
     sx_plant_of(sim)->fast(p, x, s->xi_bar, zeta, s->qf, s->qf_dot);
     /* the tip (reflected tip of Sec. 6.2): q_r - w(L)/L, w(L) = sum_i sin(i pi) q_fi = 0 for the
      * pinned-pinned modes of Sec. 6.6: the tip lies on the joint angle */
-    s->tip = x[0];
+    s->tip = sim->state[0]; /* the true joint angle (x is the measured state under a sensor) */
+    if (x != sim->state) { /* a sensor: the recorded modes are the true ones, the control reads zeta from y */
+        double xt[2], zt[4];
+        xi_bar(q, sim->KH, sim->state[1], s->tau[0], xt);
+        sx_plant_of(sim)->fast(p, sim->state, xt, zt, s->qf, s->qf_dot);
+    }
     for (i = 0; i < 4; i++) {
         s->zeta[i] = zeta[i];
         s->zeta_hat[i] = zh[i];

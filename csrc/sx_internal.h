@@ -31,7 +31,8 @@ typedef enum sx_signal_width {
     SX_WIDTH_NJ = 1,    /* one per joint */
     SX_WIDTH_NY = 2,    /* [q, q'] = 2 nj */
     SX_WIDTH_NW = 3,    /* (L+1) nj */
-    SX_WIDTH_NWF = 4    /* LF+1 */
+    SX_WIDTH_NWF = 4,   /* LF+1 */
+    SX_WIDTH_NX = 5     /* the plant's states nx */
 } sx_signal_width;
 
 typedef struct sx_signal_desc {
@@ -115,7 +116,27 @@ typedef struct sx_law_ops {
     void (*example)(sx_params *p);                                 /* its gains, for sx_driver.c; NULL: none */
 } sx_law_ops;
 
+/* --------------------------------------------------------------- sensor */
+/* A sensor: the noise n_k [nx] of the measured state y = x + n_k that the
+ * controller side reads (sx_sim_output).  Its standard deviation per state
+ * is sx_sensor_sigma (sigma_q, sigma_qdot, sigma_fast).  output is pure (a
+ * function of the state and the sample index k); commit advances the state
+ * from sample k to k+1 (the advance stage); NULL when stateless.  A kind with
+ * output NULL (none) is no operation: the controller reads x itself. */
+typedef struct sx_sensor_ops {
+    const char *name;
+    int nstate; /* state doubles per plant state */
+    int (*check)(const sx_sensor_params *s, double dt);
+    void (*reset)(const sx_sensor_params *s, int nj, int nx, double *state);                 /* NULL: none */
+    void (*output)(const sx_sensor_params *s, int nj, int nx, const double *state, long k, double *n);
+    void (*commit)(const sx_sensor_params *s, int nj, int nx, double dt, double *state, long k1); /* to k1 */
+    const sx_signal_desc *signals; /* the signal y it adds */
+    int nsignals;
+    void (*example)(sx_sensor_params *s); /* its fields for csrc/tests/sx_driver.c; NULL: none */
+} sx_sensor_ops;
+
 /* lookups (sx_blocks.c): NULL for an unknown kind */
+const sx_sensor_ops *sx_sensor_lookup(int kind);
 const sx_plant_ops *sx_plant_lookup(int kind);
 const sx_actuator_ops *sx_actuator_lookup(int kind);
 const sx_law_ops *sx_law_lookup(int kind);
@@ -142,6 +163,7 @@ void sx_comp_output(const sx_nn_params *nn, const double *V, const double *v0, i
 static inline double sx_sign(double v) { return (v > 0.0) - (v < 0.0); }
 static inline const sx_plant_ops *sx_plant_of(const sx_sim *s) { return (const sx_plant_ops *)s->plant_ops; }
 static inline const sx_law_ops *sx_law_of(const sx_sim *s) { return (const sx_law_ops *)s->law_ops; }
+static inline const sx_sensor_ops *sx_sens_of(const sx_sim *s) { return (const sx_sensor_ops *)s->sens_ops; }
 static inline const sx_actuator_ops *sx_act_of(const sx_sim *s) { return (const sx_actuator_ops *)s->act_ops; }
 
 #endif

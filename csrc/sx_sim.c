@@ -14,7 +14,9 @@
  *
  * Continuous state: [plant (nx) | controller (nxc) | W (nw) | WF (nwf)].
  * Work buffer: [state | RK4 work (3*nrk) | sigma (L+1) | sigmaF (LF+1) |
- * actuator state (nact)].  No malloc anywhere. */
+ * actuator state (nact) | sensor state (nsens)].  No malloc anywhere.
+ * The sensor (sx_sensor.c): the controller side (law, NN input, fast loop)
+ * reads the measured y = x + n_k; the plant integrates the true x. */
 #include <math.h>
 #include <stddef.h>
 #include <string.h>
@@ -33,6 +35,7 @@ static int lookup(const sx_params *p, const sx_plant_ops **plant, const sx_law_o
     if (!(*plant = sx_plant_lookup((int)p->plant))) return SX_E_PLANT;
     if (!(*law = sx_law_lookup((int)p->controller.law))) return SX_E_LAW;
     if (!(*act = sx_actuator_lookup((int)p->actuator.kind))) return SX_E_ACTUATOR;
+    if (!sx_sensor_lookup((int)p->sensor.kind)) return SX_E_SENSOR;
     return SX_OK;
 }
 
@@ -54,6 +57,7 @@ int sx_params_check(const sx_params *p)
     if (p->nn.n_hidden < 1 || !isfinite(p->nn.S) || !isfinite(p->nn.k)) return SX_E_PARAM;
     if (!isfinite(c->fM) || !isfinite(c->tauM)) return SX_E_PARAM;
     if (plant->nfast && (st = sx_fast_check(p)) != SX_OK) return st;
+    if ((st = sx_sensor_lookup((int)p->sensor.kind)->check(&p->sensor, p->dt)) != SX_OK) return st;
     return SX_OK;
 }
 
@@ -85,7 +89,9 @@ int sx_sim_sizes(const sx_params *p, sx_sizes *s)
     s->nrk = s->off_W;
     s->nstate = s->off_WF + s->nwf;
     s->nref = 3 * s->nj;
-    s->work_len = s->nstate + 3 * s->nrk + (p->nn.n_hidden + 1) + (plant->nfast ? p->nnf.n_hidden + 1 : 0) + s->nact;
+    s->nsens = sx_sensor_lookup((int)p->sensor.kind)->nstate * plant->nx;
+    s->work_len = s->nstate + 3 * s->nrk + (p->nn.n_hidden + 1) + (plant->nfast ? p->nnf.n_hidden + 1 : 0) + s->nact +
+                  s->nsens;
     return SX_OK;
 }
 
@@ -120,6 +126,7 @@ int sx_sim_init(sx_sim *sim, const sx_params *p, double *work, int work_len,
     sim->plant_ops = plant;
     sim->law_ops = law;
     sim->act_ops = act;
+    sim->sens_ops = sx_sensor_lookup((int)p->sensor.kind);
     sim->p = *p;
     sim->V = V; sim->v0 = v0; sim->VF = VF; sim->vF0 = vF0;
     sim->state = work;
@@ -127,6 +134,7 @@ int sx_sim_init(sx_sim *sim, const sx_params *p, double *work, int work_len,
     sim->sigma = sim->rkw + 3 * sim->z.nrk;
     sim->sigmaF = sim->sigma + p->nn.n_hidden + 1;
     sim->act = sim->sigmaF + (sim->z.nfast ? p->nnf.n_hidden + 1 : 0);
+    sim->sens = sim->act + sim->z.nact;
     if (sim->z.nfast) sx_fast_init(sim);
     return sx_sim_reset(sim, NULL, NULL);
 }
@@ -148,6 +156,7 @@ int sx_sim_reset(sx_sim *sim, const double *W0, const double *WF0)
     if (W0) memcpy(s + sim->z.off_W, W0, sizeof(double) * (size_t)sim->z.nw);
     if (sim->z.nlaw) sx_law_of(sim)->init(&sim->p, s + sim->z.off_law);
     for (i = 0; i < sim->z.nu; i++) act->reset(&sim->p.actuator, sim->act + i * act->nstate);
+    if (sx_sens_of(sim)->reset) sx_sens_of(sim)->reset(&sim->p.sensor, sim->z.nj, sim->z.nx, sim->sens);
     sim->wnorm0 = sx_vec_norm(s + sim->z.off_W, sim->z.nw);
     sim->wfnorm0 = sim->z.nfast ? sx_vec_norm(s + sim->z.off_WF, sim->z.nwf) : 0.0;
     sim->k = 0;
@@ -161,9 +170,10 @@ int sx_sim_output(sx_sim *sim, const double *ref, sx_sample *out)
 {
     const sx_params *p;
     const sx_actuator_ops *act = NULL;
+    const sx_sensor_ops *sens = NULL;
     sx_sample *s;
-    double xnn[4 * SX_MAX_J];
-    const double *x;
+    double xnn[4 * SX_MAX_J], n[SX_MAX_X];
+    const double *x, *xm;
     int j, st;
     if (!sim || !ref) return SX_E_NULL;
     p = &sim->p;
@@ -172,10 +182,18 @@ int sx_sim_output(sx_sim *sim, const double *ref, sx_sample *out)
     x = sim->state;
     s->t = (double)sim->k * p->dt;
     for (j = 0; j < sim->z.ny; j++) s->x[j] = x[j];
+    /* the sensor: what the controller side reads, y = x + n_k (none: x itself) */
+    sens = sx_sens_of(sim);
+    xm = x;
+    if (sens->output) {
+        sens->output(&p->sensor, sim->z.nj, sim->z.nx, sim->sens, sim->k, n);
+        for (j = 0; j < sim->z.nx; j++) s->y[j] = x[j] + n[j];
+        xm = s->y;
+    }
     /* feasibility: the torque the reference needs (inverse dynamics) */
     if ((st = sx_plant_of(sim)->inverse(p, s->t, ref, s->tau_needed)) != SX_OK) return st;
     /* tracking law: e, r, v, w, x_NN, learning signal */
-    sx_law_of(sim)->output(sim, x, ref, xnn);
+    sx_law_of(sim)->output(sim, xm, ref, xnn);
     /* NN compensator: u = w - phi_hat (3.11)/(4.10)/(6.19) */
     sx_comp_output(&p->nn, sim->V, sim->v0, sim->z.nn_in, sim->z.nj, sim->state + sim->z.off_W, xnn,
                    sim->sigma, s->nn_out);
@@ -191,7 +209,7 @@ int sx_sim_output(sx_sim *sim, const double *ref, sx_sample *out)
     /* ||W||_F (2.2); a switched-off NN keeps its initial weights and norm */
     s->nn_wnorm = p->nn.on ? sx_vec_norm(sim->state + sim->z.off_W, sim->z.nw) : sim->wnorm0;
     if (sim->z.nfast) {
-        sx_fast_output(sim, x);
+        sx_fast_output(sim, xm);
         s->nnf_wnorm = p->nnf.on ? sx_vec_norm(sim->state + sim->z.off_WF, sim->z.nwf) : sim->wfnorm0;
     }
     sim->held = 1;
@@ -232,6 +250,9 @@ int sx_sim_advance(sx_sim *sim)
     if (act->commit)
         for (i = 0; i < sim->z.nu; i++)
             act->commit(&p->actuator, sim->act + i * act->nstate, sim->cur.t, sim->h_cmd[i], sim->h_u[i]);
+    /* advance the sensor's state to the next sample */
+    if (sx_sens_of(sim)->commit)
+        sx_sens_of(sim)->commit(&p->sensor, sim->z.nj, sim->z.nx, p->dt, sim->sens, sim->k + 1);
     sim->k++;
     sim->held = 0;
     sim->uF_prev = sim->cur.u_F;
@@ -288,7 +309,8 @@ static const sx_signal_desc base_signals[] = {
 };
 
 /* The descriptors of a configuration, in order; returns their count or -SX_E_SIZE. */
-static int signal_list(const sx_plant_ops *plant, const sx_law_ops *law, const sx_signal_desc **out, int max)
+static int signal_list(const sx_plant_ops *plant, const sx_law_ops *law, const sx_sensor_ops *sens,
+                       const sx_signal_desc **out, int max)
 {
     int n = 0, i;
 #define SX_ADD(tab, cnt) for (i = 0; i < (cnt); i++) { if (n >= max) return -SX_E_SIZE; out[n++] = &(tab)[i]; }
@@ -296,6 +318,7 @@ static int signal_list(const sx_plant_ops *plant, const sx_law_ops *law, const s
     SX_ADD(law->signals, law->nsignals)
     if (plant->nfast) SX_ADD(sx_fast_signals, sx_fast_nsignals)
     SX_ADD(plant->signals, plant->nsignals)
+    SX_ADD(sens->signals, sens->nsignals)
 #undef SX_ADD
     return n;
 }
@@ -308,6 +331,7 @@ static int signal_width(const sx_sizes *z, const sx_signal_desc *d)
     case SX_WIDTH_NY: return z->ny;
     case SX_WIDTH_NW: return z->nw;
     case SX_WIDTH_NWF: return z->nwf;
+    case SX_WIDTH_NX: return z->nx;
     }
     return 0;
 }
@@ -323,7 +347,7 @@ int sx_signal_table(const sx_params *p, sx_signal_info *out, int max, int *n)
     if (!p || !n || (max > 0 && !out)) return SX_E_NULL;
     if ((st = sx_sim_sizes(p, &z)) != SX_OK) return st;
     lookup(p, &plant, &law, &act);
-    if ((m = signal_list(plant, law, d, SX_MAX_SIGNALS)) < 0) return -m;
+    if ((m = signal_list(plant, law, sx_sensor_lookup((int)p->sensor.kind), d, SX_MAX_SIGNALS)) < 0) return -m;
     *n = m;
     if (m > max) return SX_E_SIZE;
     for (i = 0; i < m; i++) {
@@ -344,7 +368,7 @@ typedef struct {
 static int resolve(const sx_sim *sim, const sx_signals *sig, column *cols)
 {
     const sx_signal_desc *d[SX_MAX_SIGNALS];
-    int n = signal_list(sx_plant_of(sim), sx_law_of(sim), d, SX_MAX_SIGNALS), m = 0, i;
+    int n = signal_list(sx_plant_of(sim), sx_law_of(sim), sx_sens_of(sim), d, SX_MAX_SIGNALS), m = 0, i;
     for (i = 0; i < n; i++) {
         double *col = *(double *const *)(const void *)((const char *)sig + d[i]->column);
         const double *src = NULL;

@@ -13,6 +13,7 @@ const char *sx_strerror(int status)
     case SX_E_DIVERGED: return "the simulation diverged (non-finite state or state beyond the bound)";
     case SX_E_STATE: return "call out of order: sx_sim_output must precede sx_sim_advance";
     case SX_E_ACTUATOR: return "unknown actuator kind";
+    case SX_E_SENSOR: return "unknown sensor kind";
     default: return "unknown status code";
     }
 }
