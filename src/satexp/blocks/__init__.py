@@ -26,7 +26,7 @@ import pkgutil
 from types import ModuleType
 from typing import Any
 
-__all__ = ["ACTUATORS", "LAWS", "PLANTS", "field_owners", "unused_fields"]
+__all__ = ["ACTUATORS", "LAWS", "PLANTS", "SENSORS", "field_owners", "unused_fields"]
 
 
 def _discover(prefix: str) -> dict[str, ModuleType]:
@@ -43,6 +43,8 @@ ACTUATORS: dict[str, ModuleType] = _discover("actuator_")
 """Actuator kind -> its module."""
 LAWS: dict[str, ModuleType] = _discover("law_")
 """Tracking law -> its module."""
+SENSORS: dict[str, ModuleType] = _discover("sensor_")
+"""Sensor (measurement-noise) kind -> its module (``none``, ``white``, ``bandlimited``; issue 15 item 4)."""
 
 
 def field_owners() -> dict[str, tuple[str, str]]:
@@ -64,6 +66,9 @@ def field_owners() -> dict[str, tuple[str, str]]:
     for name, m in LAWS.items():
         for fl in m.FIELDS:
             out[f"controller.{fl.name}"] = ("law", name)
+    for name, m in SENSORS.items():
+        for fl in m.FIELDS:
+            out[f"sensor.{fl.name}"] = ("sensor", name)
     return out
 
 
@@ -79,6 +84,7 @@ def unused_fields(p: Any) -> set[str]:
     set of str
         E.g. every ``twolink.*`` and ``actuator.backlash`` for a pendulum case with saturation.
     """
-    live = {("plant", p.plant), ("actuator", p.actuator.kind), ("law", p.controller.law)}
+    live = {("plant", p.plant), ("actuator", p.actuator.kind), ("law", p.controller.law),
+            ("sensor", getattr(getattr(p, "sensor", None), "kind", "none"))}
     live |= {("plant", u) for u in getattr(PLANTS[p.plant].TABLE, "USES", ())}
     return {path for path, owner in field_owners().items() if owner not in live}

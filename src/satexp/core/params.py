@@ -22,6 +22,7 @@ law module, so a new kind needs no edit here::
       nn: NN                 NN (Ch. 3/4) or NN_R (Ch. 6)
       fast: FastLoop         (6.30)-(6.35), plants with a fast subsystem
       nnf: NN                NN_F (Ch. 6)
+      sensor: Sensor         measurement noise on the controller's side (issue 15 item 4; none: the text)
 
 Every block has its own ``validate``; :meth:`Params.validate` runs them all
 and marks the values validated.  A case is validated once, where it is made
@@ -290,6 +291,53 @@ class FastLoop:
         return errs
 
 
+# ------------------------------------------------------------------- sensor
+SENSORS = tuple(blocks.SENSORS)
+"""Sensor (measurement-noise) kinds, from :mod:`satexp.blocks` (the order of ``sx_sensor_kind``)."""
+
+
+class _SensorBase:
+    """The sensor block (mirror of ``sx_sensor_params``): measurement noise on the state the controller reads.
+
+    Our extension (issue 15 item 4; the dissertation has no measurement noise, docs/fidelity.md
+    "Sensor noise"): the tracking law, the NN input and the fast loop read y = x + n_k; the plant
+    integrates the true x.  ``kind`` (``none`` = the text, ``white``, ``bandlimited``), the standard
+    deviations ``sigma_q`` [rad] of each q, ``sigma_qdot`` [rad/s] of each q', ``sigma_fast`` of each
+    state beyond [q, q'] (the flexible modes), the stream ``seed`` (-1: the run's seed), and each
+    kind's own fields (``fc`` [Hz] of ``bandlimited``).
+    """
+
+    def validate(self, key: str, dt: float) -> Errors:
+        """Domain checks (``sx_sensor.c``'s check): sigmas >= 0, the kind's own (fc below Nyquist)."""
+        if self.kind not in SENSORS:
+            return [([f"{key}.kind"], f"{key}.kind must be one of {', '.join(SENSORS)}, got {self.kind!r}")]
+        errs: Errors = []
+        for nm in ("sigma_q", "sigma_qdot", "sigma_fast"):
+            if not getattr(self, nm) >= 0:
+                errs.append(([f"{key}.{nm}"], f"{key}.{nm} (standard deviation) must be >= 0, got "
+                              f"{getattr(self, nm)!r}"))
+        if not -1 <= self.seed < 1 << 63:
+            errs.append(([f"{key}.seed"], f"{key}.seed must be -1 (the run's seed) or an integer in "
+                          f"[0, 2^63), got {self.seed!r}"))
+        return errs + blocks.SENSORS[self.kind].validate(self, key, dt)
+
+
+Sensor = make_dataclass("Sensor", [
+    ("kind", str, field(default="none")),
+    ("sigma_q", float, field(default=0.0)),
+    ("sigma_qdot", float, field(default=0.0)),
+    ("sigma_fast", float, field(default=0.0)),
+    ("seed", int, field(default=-1)),
+] + _kind_fields(blocks.SENSORS), bases=(_SensorBase,))
+Sensor.__module__, Sensor.__doc__ = __name__, _SensorBase.__doc__
+
+
+def sensor_seed(p: Any, run_seed: int) -> int:
+    """The noise stream of a run: ``p.sensor.seed``, or the run's seed where it is -1 (the default)."""
+    s = int(p.sensor.seed)
+    return int(run_seed) if s < 0 else s
+
+
 # ------------------------------------------------------------------- Params
 MAX_BYTES_DEFAULT = 4 << 30
 ENV_MAX_BYTES = "SATEXP_MAX_BYTES"
@@ -423,6 +471,7 @@ Params = make_dataclass("Params", [
     ("nn", NN, field(default_factory=NN)),
     ("fast", FastLoop, field(default_factory=FastLoop)),
     ("nnf", NN, field(default_factory=lambda: NN(n_hidden=20, S=0.001, k=1e-6, v0_range=(-15.0, 16.0)))),
+    ("sensor", Sensor, field(default_factory=Sensor)),  # measurement noise (issue 15 item 4); none: the text
 ], bases=(_ParamsBase,))
 Params.__module__, Params.__doc__ = __name__, _ParamsBase.__doc__
 
@@ -471,6 +520,8 @@ def check_params(p: Params) -> Errors:
     errs += p.nn.validate("nn")
     errs += p.fast.validate("fast")
     errs += p.nnf.validate("nnf")
+    if p.dt > 0:
+        errs += p.sensor.validate("sensor", p.dt)
     act = blocks.ACTUATORS.get(p.actuator.kind)
     if act is not None:  # the limits, the slope and the live kind's own fields: finite, as in C
         errs += finite_errors(p.actuator, "actuator", ["tau_max", "tau_min", "slope"] + [f.name for f in act.FIELDS],
@@ -635,6 +686,7 @@ class Sizes:
     work_len: int
     nlaw: int = 0
     off_law: int = 0
+    nsens: int = 0
 
 
 ACTUATOR_NSTATE = {name: int(m.NSTATE) for name, m in blocks.ACTUATORS.items()}
@@ -667,10 +719,11 @@ def sizes(p: Params) -> Sizes:
     off_W = off_c + nxc
     off_WF = off_W + nw
     nstate = off_WF + nwf
-    work = nstate + 3 * off_W + (p.nn.n_hidden + 1) + (p.nnf.n_hidden + 1 if nfast else 0) + nact
+    nsens = int(getattr(blocks.SENSORS.get(p.sensor.kind), "NSTATE", 0)) * nx  # the sensor's state
+    work = nstate + 3 * off_W + (p.nn.n_hidden + 1) + (p.nnf.n_hidden + 1 if nfast else 0) + nact + nsens
     return Sizes(nj=nj, ny=ny, nx=nx, nu=nu, nfast=nfast, nxc=nxc, nact=nact, nn_in=2 * ny, nnf_in=9 if nfast else 0,
                  nw=nw, nwf=nwf, off_c=off_c, off_W=off_W, off_WF=off_WF, nrk=off_W, nstate=nstate, nref=3 * nj,
-                 work_len=work, nlaw=nlaw, off_law=off_law)
+                 work_len=work, nlaw=nlaw, off_law=off_law, nsens=nsens)
 
 
 def signal_width(p: Params) -> int:
@@ -684,7 +737,7 @@ def signal_width(p: Params) -> int:
     from .signals import _catalogue
 
     nj, nfast = p.nj, p.nfast
-    base = sum(info.width for info in _catalogue(p.plant, p.controller.law, 0, 0))
+    base = sum(info.width for info in _catalogue(p.plant, p.controller.law, 0, 0, str(p.sensor.kind)))
     return 1 + base + int(p.nn.n_hidden) * nj + (int(p.nnf.n_hidden) if nfast else 0)
 
 

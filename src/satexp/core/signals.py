@@ -10,7 +10,8 @@ It is the Python half of the C core's signal-descriptor table (``sx_signal_desc`
 ``signals`` of a law's or a plant's ops), in the same order: the signals every
 configuration writes, the law's own (:data:`satexp.blocks.LAWS`, ``SIGNALS``),
 the fast loop's where the plant has a fast subsystem, and the plant's own
-(:data:`satexp.blocks.PLANTS`, ``SIGNALS``: states beyond ``[q, q']``).  The
+(:data:`satexp.blocks.PLANTS`, ``SIGNALS``: states beyond ``[q, q']``), then the sensor's
+(``y``, where a sensor kind other than ``none`` is on).  The
 names and widths are checked against ``sx_signal_table`` for every plant at
 import of :mod:`satexp.engines.cbinding`; the reference engine writes every
 signal of this catalogue.
@@ -79,12 +80,14 @@ def catalogue(p: Params) -> list[SignalInfo]:
     -------
     list of SignalInfo
     """
-    return list(_catalogue(p.plant, p.controller.law, int(p.nn.n_hidden), int(p.nnf.n_hidden)))
+    sensor = getattr(getattr(p, "sensor", None), "kind", "none")
+    return list(_catalogue(p.plant, p.controller.law, int(p.nn.n_hidden), int(p.nnf.n_hidden), str(sensor)))
 
 
 @functools.lru_cache(maxsize=256)
-def _catalogue(plant: str, law_name: str, n_hidden: int, nf_hidden: int) -> tuple[SignalInfo, ...]:
-    """The catalogue of a configuration: it depends on the plant, the law and the two NN sizes only."""
+def _catalogue(plant: str, law_name: str, n_hidden: int, nf_hidden: int,
+               sensor: str = "none") -> tuple[SignalInfo, ...]:
+    """The catalogue of a configuration: it depends on the plant, the law, the two NN sizes and the sensor only."""
     pt = blocks.PLANTS[plant].TABLE
     nj, nfast = pt.NJ, pt.NFAST
     j = tuple(str(i + 1) for i in range(nj))
@@ -140,4 +143,8 @@ def _catalogue(plant: str, law_name: str, n_hidden: int, nf_hidden: int) -> tupl
         ]
     for sig in blocks.PLANTS[plant].SIGNALS:  # the plant's own states beyond [q, q'] (SX_SRC_PLANT)
         out.append(SignalInfo(sig.name, sig.block, sig.name, sig.component_labels(nj), sig.unit, sig.doc))
+    sens = blocks.SENSORS.get(sensor)
+    for sig in (sens.SIGNALS if sens is not None else ()):  # the measured state y, one per plant state
+        out.append(SignalInfo(sig.name, sig.block, sig.name, tuple(f"y_{lab}" for lab in blocks.PLANTS[plant].labels),
+                              sig.unit, sig.doc))
     return tuple(out)

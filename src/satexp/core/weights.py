@@ -63,6 +63,11 @@ class Weights:
     WF0 : ndarray, shape (LF+1, 1) or (0, 1)
     source : str
         ``"seed:<n>"`` or ``"appendix"``.
+    noise_seed : int
+        The run's seed for the sensor's noise stream (issue 15 item 4): ``n`` for ``"seed:<n>"``,
+        :data:`APPENDIX_SEED` for ``"appendix"``; used where the spec leaves ``sensor.seed = -1``
+        (:func:`satexp.core.params.sensor_seed`), so different seeds give different noise and the same
+        seed the same noise in any process, on either engine.
     """
 
     V: np.ndarray
@@ -72,19 +77,22 @@ class Weights:
     W0: np.ndarray
     WF0: np.ndarray
     source: str
+    noise_seed: int = 0
 
     def as_dict(self) -> dict[str, np.ndarray]:
         """Arrays by name (for ``np.savez``)."""
         return {"V": self.V, "v0": self.v0, "VF": self.VF, "vF0": self.vF0, "W0": self.W0, "WF0": self.WF0}
 
 
-def _finish(p: Params, V: np.ndarray, v0: np.ndarray, VF: np.ndarray, vF0: np.ndarray, source: str) -> Weights:
+def _finish(p: Params, V: np.ndarray, v0: np.ndarray, VF: np.ndarray, vF0: np.ndarray, source: str,
+            noise_seed: int = 0) -> Weights:
     W0 = np.zeros((p.nn.n_hidden + 1, p.nj))
     WF0 = np.zeros((p.nnf.n_hidden + 1, 1)) if p.nnf_in else np.zeros((0, 1))
     def c(a: np.ndarray) -> np.ndarray:
         return np.ascontiguousarray(a, dtype=np.float64)
 
-    return Weights(V=c(V), v0=c(v0), VF=c(VF), vF0=c(vF0), W0=c(W0), WF0=c(WF0), source=source)
+    return Weights(V=c(V), v0=c(v0), VF=c(VF), vF0=c(vF0), W0=c(W0), WF0=c(WF0), source=source,
+                   noise_seed=int(noise_seed))
 
 
 def draw(p: Params, seed: int) -> Weights:
@@ -112,7 +120,7 @@ def draw(p: Params, seed: int) -> Weights:
         vF0 = rng.uniform(*p.nnf.v0_range, size=LF)
     else:
         VF, vF0 = np.zeros((0, 0)), np.zeros(0)
-    return _finish(p, V, v0, VF, vF0, f"seed:{seed}")
+    return _finish(p, V, v0, VF, vF0, f"seed:{seed}", seed)
 
 
 def draw_appendix(p: Params) -> Weights:
@@ -137,7 +145,7 @@ def draw_appendix(p: Params) -> Weights:
         vF0 = g.uniform(*p.nnf.v0_range, (LF,))
     else:
         VF, vF0 = np.zeros((0, 0)), np.zeros(0)
-    return _finish(p, V, v0, VF, vF0, "appendix")
+    return _finish(p, V, v0, VF, vF0, "appendix", APPENDIX_SEED)
 
 
 def weights_for(p: Params, seed: int | str) -> Weights:

@@ -15,7 +15,7 @@ from typing import Any
 import numpy as np
 
 from .. import blocks
-from ..core.params import BASES, Params, sizes
+from ..core.params import BASES, Params, sensor_seed, sizes
 from ..core.result import SimResult, divergence_message
 from ..core.signals import catalogue
 from ..core.weights import Weights
@@ -75,7 +75,8 @@ def _wptr(a: np.ndarray) -> Any:
     return ffi.cast("double *", ffi.from_buffer(a, require_writable=True))
 
 
-_KIND_ENUMS = {"sx_plant_kind": blocks.PLANTS, "sx_actuator_kind": blocks.ACTUATORS, "sx_law_kind": blocks.LAWS}
+_KIND_ENUMS = {"sx_plant_kind": blocks.PLANTS, "sx_actuator_kind": blocks.ACTUATORS, "sx_law_kind": blocks.LAWS,
+               "sx_sensor_kind": blocks.SENSORS}
 """The block enums of the C core -> the registry of :mod:`satexp.blocks` (each module names its ``C_ENUM``)."""
 
 
@@ -107,6 +108,8 @@ def _layout(ctype: Any) -> list[tuple[str, str, Any]]:
                 rule = t.kind
             elif t.kind == "primitive" and t.cname in ("int", "double"):
                 rule = t.cname
+            elif t.kind == "primitive" and t.cname == "long long":  # the sensor's seed
+                rule = "int"
             else:  # pragma: no cover - a new C field type needs a rule here
                 raise TypeError(f"sx_params field {name}: no rule for C type {t.cname}")
             lay.append((name, rule, t))
@@ -206,7 +209,8 @@ def check_blocks() -> None:
     (``sx_sim_sizes`` against :func:`satexp.core.params.sizes`), state labels
     (``sx_state_label``) and signals (``sx_signal_table`` against the
     catalogue); every actuator's ``NSTATE`` (``sx_actuator_nstate``); every
-    law's states and signals on a plant it runs on.
+    law's states and signals on a plant it runs on; every sensor kind's state count and
+    signals on every plant.
 
     Raises
     ------
@@ -253,6 +257,20 @@ def check_blocks() -> None:
         py_sig = [(i.name, i.width) for i in catalogue(p)]
         if c_sig != py_sig:
             raise CoreMismatch(f"plant {p.plant!r}, law {p.controller.law!r}: signals {py_sig} vs C {c_sig}")
+    for sname, smod in blocks.SENSORS.items():  # each sensor kind on each plant: its state count and its signal
+        for ex in examples.values():
+            p = copy.deepcopy(ex)
+            p.sensor.kind = sname
+            cp = to_c_params(p)
+            z = ffi.new("sx_sizes *")
+            _check(lib.sx_sim_sizes(cp, z), "sx_sim_sizes")
+            if z.nsens != sizes(p).nsens or z.nsens != smod.NSTATE * p.nx:
+                raise CoreMismatch(f"sensor {sname!r} on plant {p.plant!r}: state doubles {sizes(p).nsens} "
+                                   f"vs C {z.nsens}")
+            c_sig = [(nm, w) for nm, w, _ in signal_table(cp)]
+            py_sig = [(i.name, i.width) for i in catalogue(p)]
+            if c_sig != py_sig:
+                raise CoreMismatch(f"sensor {sname!r} on plant {p.plant!r}: signals {py_sig} vs C {c_sig}")
     a = ffi.new("sx_actuator_params *")
     for name, mod in blocks.ACTUATORS.items():
         a.kind = int(mod.C_VALUE)
@@ -279,6 +297,7 @@ class CoreSim:
     def __init__(self, p: Params, w: Weights) -> None:
         self.p = p
         self._cp = to_c_params(p)
+        self._cp.sensor.seed = sensor_seed(p, getattr(w, "noise_seed", 0))  # -1: the run's seed
         z = sizes(p)  # = sx_sim_sizes (checked at import); the C core checks the params once, in sx_sim_init
         L, LF = p.nn.n_hidden, p.nnf.n_hidden
         self.V = _as_c_array(w.V, (z.nn_in, L), "V")

@@ -45,17 +45,22 @@ def robust(p: Params, zeta: Vec) -> float:
 
 
 def output(p: Params, plant: object, kh: Vec, VF: Vec, vF0: Vec, x: Vec, zh: Vec, WF: Vec, tau: float,
-           u_slow: float, uF_prev: float, act: object, act_state: Vec, t: float) -> dict[str, object]:
+           u_slow: float, uF_prev: float, act: object, act_state: Vec, t: float,
+           x_true: Vec | None = None) -> dict[str, object]:
     """Every fast-loop signal of one sample, the held inputs and the learning signal of (6.35).
 
     ``tau`` and ``u_slow`` are tau_bar = sat(u_bar) and u_bar of the channel the
     fast torque shares (the coupled arm), or of joint 0; the returned ``u_in``
-    and ``cmd_in`` are what the plant's fast input channel gets.
+    and ``cmd_in`` are what the plant's fast input channel gets.  ``x`` is what the controller
+    measures; under a sensor (``x_true`` given: the true state) the signals ``tip``, ``qf`` and
+    ``qf_dot`` are from the true state, as ``sx_fast_output``.
     """
     q, f = p.flexible, p.fast
     LF = p.nnf.n_hidden
     xb = xi_bar(p, kh, x[1], tau)  # Sec. 6.2, from the slow torque
     zeta, qf, qf_dot = plant.fast(p, x, xb)  # type: ignore[attr-defined]  # what the controller measures
+    if x_true is not None:  # a sensor: the recorded modes are the true ones
+        _, qf, qf_dot = plant.fast(p, x_true, xi_bar(p, kh, x_true[1], tau))  # type: ignore[attr-defined]
     zt = [zeta[i] - zh[i] for i in range(4)]
     sF = sigma(VF, vF0, 9, LF, zeta + zt + [uF_prev]) if p.nnf.on else []  # Appendix A x_NNF
     if f.on and not p.controller.open_loop:
@@ -81,7 +86,7 @@ def output(p: Params, plant: object, kh: Vec, VF: Vec, vF0: Vec, x: Vec, zh: Vec
     cF = p.nnf.k * p.nnf.S * norm(err) / q.eps if (p.nnf.on and p.nnf.emod) else 0.0
     return {"zeta": list(zeta), "zeta_hat": list(zh), "zeta_tilde": zt, "xi_bar": xb, "qf": qf, "qf_dot": qf_dot,
             "w_F": wF, "v_F": vF, "u_F": uF, "tau_F": tauF, "delta_F": tauF - uF, "nnf_out": nnf,
-            "sigmaF": sF, "uest": uest, "aF": aF, "cF": cF, "tip": x[0], "u_in": u_in, "cmd_in": cmd_in}
+            "sigmaF": sF, "uest": uest, "aF": aF, "cF": cF, "tip": (x if x_true is None else x_true)[0], "u_in": u_in, "cmd_in": cmd_in}
 
 
 def rhs(p: Params, AS: Vec, zh: Vec, uest: float) -> Vec:

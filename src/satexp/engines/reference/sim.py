@@ -16,8 +16,8 @@ from dataclasses import dataclass, field
 
 import numpy as np
 
-from ...blocks import ACTUATORS, LAWS, PLANTS
-from ...core.params import Params, Sizes, sizes
+from ...blocks import ACTUATORS, LAWS, PLANTS, SENSORS
+from ...core.params import Params, Sizes, sensor_seed, sizes
 from ...core.result import SimResult, divergence_message
 from ...core.signals import catalogue
 from ...core.weights import Weights
@@ -65,6 +65,9 @@ class Instance:
     uF_prev: float
     wnorm0: float
     wfnorm0: float
+    sens: object = None  # the sensor kind's module (blocks.SENSORS)
+    sens_state: Vec = field(default_factory=list)
+    noise_seed: int = 0  # the sensor's stream (sensor.seed, or the run's seed)
 
 
 def init(p: Params, w: Weights) -> Instance:
@@ -86,6 +89,10 @@ def init(p: Params, w: Weights) -> Instance:
                     AS=fast.A_S(p) if z.nfast else [], KH=fast.KH(p) if z.nfast else [], s=s,
                     act_state=[act.reset(p.actuator) for _ in range(z.nu)], uF_prev=float(p.fast.uF0),
                     wnorm0=norm(s[z.off_W:z.off_WF]), wfnorm0=norm(s[z.off_WF:z.nstate]) if z.nfast else 0.0)
+    inst.sens = SENSORS[p.sensor.kind]
+    inst.noise_seed = sensor_seed(p, getattr(w, "noise_seed", 0))
+    if inst.sens.NOISY:  # type: ignore[attr-defined]
+        inst.sens_state = inst.sens.reset(p.sensor, inst.noise_seed, z.nj, z.nx)  # type: ignore[attr-defined]
     return inst
 
 
@@ -102,11 +109,15 @@ def output(inst: Instance, ref: Vec, k: int, held: Held) -> Signals:
     t = k * p.dt
     x = s[0:z.nx]
     tau_needed = inst.plant.inverse(p, t, ref)  # type: ignore[attr-defined]  # feasibility
+    xm = x  # what the controller side reads: the sensor's y = x + n_k (none: x itself)
+    if inst.sens.NOISY:  # type: ignore[attr-defined]
+        n = inst.sens.output(p.sensor, inst.noise_seed, z.nj, z.nx, inst.sens_state, k)  # type: ignore[attr-defined]
+        xm = [x[i] + n[i] for i in range(z.nx)]
     if z.nlaw:  # a law with states reads them from the controller part (sx_law_ops)
-        lo = inst.law.output(p, inst.plant, x, ref, s[z.off_law:z.off_law + z.nlaw])  # type: ignore[attr-defined]
+        lo = inst.law.output(p, inst.plant, xm, ref, s[z.off_law:z.off_law + z.nlaw])  # type: ignore[attr-defined]
         held.law = lo["held"]  # type: ignore[assignment]
     else:
-        lo = inst.law.output(p, inst.plant, x, ref)  # type: ignore[attr-defined]
+        lo = inst.law.output(p, inst.plant, xm, ref)  # type: ignore[attr-defined]
     W = s[z.off_W:z.off_WF]
     held.sigma, nn = comp_output(p.nn.on, inst.V, inst.v0, z.nn_in, p.nn.n_hidden, z.nj, W, lo["xnn"])  # type: ignore[arg-type]
     w = lo["w"]
@@ -123,9 +134,9 @@ def output(inst: Instance, ref: Vec, k: int, held: Held) -> Signals:
         WF = s[z.off_WF:z.nstate]
         ch = inst.plant.fast_in  # type: ignore[attr-defined]  # the plant's input channel of the fast torque
         shared = ch < z.nj
-        fo = fast.output(p, inst.plant, inst.KH, inst.VF, inst.vF0, x, s[z.off_c:z.off_c + 4], WF,
+        fo = fast.output(p, inst.plant, inst.KH, inst.VF, inst.vF0, xm, s[z.off_c:z.off_c + 4], WF,
                          tau[ch] if shared else tau[0], u[ch] if shared else 0.0, inst.uF_prev,
-                         inst.act, inst.act_state[ch], t)
+                         inst.act, inst.act_state[ch], t, x_true=x if xm is not x else None)
         if shared:
             held.u[ch], held.cmd[ch] = fo["u_in"], fo["cmd_in"]  # type: ignore[assignment, call-overload]
         else:
@@ -142,6 +153,8 @@ def output(inst: Instance, ref: Vec, k: int, held: Held) -> Signals:
         out[sig.name] = lo[sig.name]  # type: ignore[assignment]
     for sig in inst.plant.SIGNALS:  # type: ignore[attr-defined]  # states the plant shows (sx_signal_desc, SX_SRC_PLANT)
         out[sig.name] = x[sig.state:sig.state + len(sig.component_labels(z.nj))]
+    if xm is not x:  # the sensor's signal: the measured state
+        out["y"] = xm
     return out
 
 
@@ -172,6 +185,8 @@ def advance(inst: Instance, held: Held, k: int) -> None:
     inst.act_state = [inst.act.commit(p.actuator, inst.act_state[i], held.t, held.cmd[i], held.u[i])  # type: ignore[attr-defined]
                       for i in range(z.nu)]
     inst.uF_prev = held.uF
+    if inst.sens.NOISY:  # type: ignore[attr-defined]  # the sensor's state, to sample k + 1
+        inst.sens_state = inst.sens.commit(p.sensor, inst.noise_seed, z.nj, z.nx, p.dt, inst.sens_state, k + 1)  # type: ignore[attr-defined]
 
 
 def diverged(inst: Instance) -> bool:
