@@ -36,6 +36,13 @@ be queried in the registry (``satexp runs --where 'nn.e1_rms<0.05'``):
     from x0: how far past the setpoint the response goes [rad].
 ``t_end``, ``n_samples``
     Time of the last sample computed, number of samples.
+``e_meas_rms`` (a sensor kind other than ``none``)
+    RMS of the position error the controller saw (the signal ``e``, from the measured y).
+
+Under measurement noise (``sensor.kind`` other than ``none``, issue 15 item 4) every error
+metric above is of the TRUE tracking error, from the true state ``x`` and ``xd``
+(:func:`true_error`), not of the signal ``e`` the law computed from the measured state;
+with ``none`` the signal ``e`` is used, as before (it equals the true error bit for bit).
 """
 
 from __future__ import annotations
@@ -44,7 +51,7 @@ import math
 
 import numpy as np
 
-from ..core.params import Actuator, Params
+from ..core.params import Actuator, Params, pid_base_law
 from ..core.result import SimResult
 from ..core.signals import catalogue
 
@@ -152,6 +159,26 @@ def _col_rms_max(cols: np.ndarray) -> tuple[list[float], list[float]]:
     return [float(x) for x in r], [float(x) for x in mx]
 
 
+def true_error(p: Params, sig: dict[str, np.ndarray]) -> np.ndarray:
+    """The true tracking error from the true state: the law's convention, e = x - x_d (3.3) for the
+    Brunovsky law, e = x_d - x (4.2)/(6.12) for the filtered-error law (the PID law: its base law).
+
+    Parameters
+    ----------
+    p : Params
+    sig : dict
+        The signals ``x`` and ``xd`` of a run.
+
+    Returns
+    -------
+    ndarray, shape (n, 2 nj)
+        The same operation as the laws' own ``e`` (bit for bit where no sensor is on).
+    """
+    law = pid_base_law(p.plant) if p.controller.law == "pid" else p.controller.law
+    x, xd = _cols(sig["x"]), _cols(sig["xd"])
+    return x - xd if law == "brunovsky" else xd - x
+
+
 def case_metrics(p: Params, res: SimResult, labels: dict[str, tuple[str, ...]] | None = None) -> dict[str, float]:
     """Every metric of one case.
 
@@ -177,7 +204,10 @@ def case_metrics(p: Params, res: SimResult, labels: dict[str, tuple[str, ...]] |
     m: dict[str, float] = {"n_samples": float(n), "t_end": float(t[-1]) if n else math.nan}
     late = t >= (t[-1] / 2.0) if n else np.zeros(0, dtype=bool)
 
-    e = _cols(sig["e"])
+    noisy = getattr(getattr(p, "sensor", None), "kind", "none") != "none"
+    e = true_error(p, sig) if noisy else _cols(sig["e"])  # under noise: the TRUE error, not what the law saw
+    if noisy:
+        m["e_meas_rms"] = rms(_cols(sig["e"])[:, : p.nj].reshape(-1))
     e_rms, e_max = _col_rms_max(e)
     l_rms, l_max = _col_rms_max(e[late])
     for j, lab in enumerate(labels["e"]):

@@ -296,3 +296,93 @@ def _errors(base: Params, values: list[tuple[Dim, float]]) -> list[tuple[list[st
         return list(check_params(p))
     except (TypeError, ValueError) as e:
         return [([], f"{type(e).__name__}: {e}")]
+
+
+# ----------------------------------------------------------------- [noise]
+NOISE_KEYS = ("reason", "case")
+"""Keys of ``[noise]`` besides the sensor fields (``kind``, ``sigma_q``, ... of :class:`Params` ``sensor``)."""
+
+
+def check_noise(spec: Any, raw: Any, resolved: dict[str, Params] | None = None) -> dict[str, Any]:
+    """Check a spec's ``[noise]`` table: the stated, realistic sensor noise of the experiment's plant.
+
+    ::
+
+        [noise]
+        kind = "white"            # a sensor kind other than "none" (issue 15 item 4)
+        sigma_q = 1e-3            # any field of the sensor table (Params.sensor)
+        sigma_qdot = 1e-2
+        reason = "why this sigma" # required: where the level comes from
+        [noise.case.arm]          # optional: per-case fields over the top level
+        sigma_fast = 1e-4
+
+    Parameters
+    ----------
+    spec : ExperimentSpec
+    raw : dict
+        The ``[noise]`` table as parsed.
+    resolved : dict, optional
+        Every case's resolved Params.
+
+    Returns
+    -------
+    dict
+        ``reason``, ``fields`` (the top-level sensor fields) and ``case`` (case -> its own fields).
+
+    Raises
+    ------
+    SpecError
+        One line naming the file and the key.
+    """
+    where = spec.where
+    if not isinstance(raw, dict):
+        raise SpecError(where, "noise", "expected a table [noise]")
+    sensor_fields = [f.name for f in dataclasses.fields(Params().sensor)]  # type: ignore[arg-type]
+    allowed = sensor_fields + list(NOISE_KEYS)
+
+    def fields_of(table: dict[str, Any], key: str, top: bool) -> dict[str, Any]:
+        out: dict[str, Any] = {}
+        for k, v in table.items():
+            if k not in (allowed if top else sensor_fields):
+                raise SpecError(where, f"{key}.{k}", f"unknown key {k!r} in [{key}] (expected one of: "
+                                f"{', '.join(allowed if top else sensor_fields)})")
+            if k in NOISE_KEYS:
+                continue
+            out[k] = v
+        return out
+
+    reason = raw.get("reason")
+    if not isinstance(reason, str) or not reason.strip():
+        raise SpecError(where, "noise.reason", "expected a non-empty string: why this noise level")
+    top = fields_of(raw, "noise", True)
+    per: dict[str, dict[str, Any]] = {}
+    cases_t = raw.get("case", {})
+    if not isinstance(cases_t, dict):
+        raise SpecError(where, "noise.case", "expected tables [noise.case.<case>]")
+    for cname, t in cases_t.items():
+        if cname not in spec.cases:
+            raise SpecError(where, f"noise.case.{cname}", f"unknown case {cname!r} (cases: {', '.join(spec.cases)})")
+        if not isinstance(t, dict):
+            raise SpecError(where, f"noise.case.{cname}", "expected a table of sensor fields")
+        per[cname] = fields_of(t, f"noise.case.{cname}", False)
+    resolved = resolved if resolved is not None else spec.resolve()
+    for cname, p in resolved.items():
+        merged = {**top, **per.get(cname, {})}
+        key_of = {k: (f"noise.case.{cname}.{k}" if k in per.get(cname, {}) else f"noise.{k}") for k in merged}
+        if merged.get("kind", p.sensor.kind) == "none":
+            raise SpecError(where, "noise.kind", "expected a sensor kind other than 'none' (white, bandlimited)")
+        q = p.replace(sensor={**dataclasses.asdict(p.sensor), **merged})
+        errs = q.errors()
+        if errs:
+            paths, msg = errs[0]
+            k = paths[0].removeprefix("sensor.")
+            raise SpecError(where, key_of.get(k, f"noise.{k}"), f"{msg} (case {cname!r})")
+    return {"reason": reason, "fields": top, "case": per}
+
+
+def noise_fields(spec: Any, case: str) -> dict[str, Any] | None:
+    """The sensor fields the ``[noise]`` table states for ``case`` (top level, then the case's own), or None."""
+    noise = getattr(spec, "noise", None) or {}
+    if not noise:
+        return None
+    return {**noise["fields"], **noise["case"].get(case, {})}

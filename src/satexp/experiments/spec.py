@@ -153,6 +153,8 @@ class ExperimentSpec:
     figures: list[Figure]
     tune: dict[str, Any] = field(default_factory=dict)
     """The ``[tune]`` table (search spaces of ``satexp tune``), checked by :mod:`satexp.experiments.space`."""
+    noise: dict[str, Any] = field(default_factory=dict)
+    """The ``[noise]`` table (the stated sensor noise), checked by :mod:`satexp.experiments.space`."""
     _plain: dict[str, Params] = dataclasses.field(default_factory=dict, repr=False, compare=False)
     """Each case resolved without overrides (by :func:`load_spec`'s check): resolved once, copied out."""
 
@@ -529,7 +531,7 @@ def load_spec(path: Path | str) -> ExperimentSpec:
     except RecursionError:
         raise SpecError(where, "", "invalid TOML: arrays or tables nested too deeply "
                         "(a parameter is a number, a list of numbers, or a table)") from None
-    allowed = ["experiment", "params", "case", "figure", "tune"]
+    allowed = ["experiment", "params", "case", "figure", "tune", "noise"]
     for k in raw:
         if k not in allowed:
             raise _unknown(where, "", k, allowed, "the file")
@@ -594,6 +596,10 @@ def load_spec(path: Path | str) -> ExperimentSpec:
         from .space import check_tune
 
         spec.tune = check_tune(spec, raw["tune"], resolved)
+    if "noise" in raw:  # the stated sensor noise (issue 15 item 4; satexp.optimize.noise_overrides)
+        from .space import check_noise
+
+        spec.noise = check_noise(spec, raw["noise"], resolved)
     return spec
 
 

@@ -92,3 +92,38 @@ def tuned_overrides(experiment: str, case: str, runs_dir: Any = None, overrides:
         return None
     sets = json.loads(f.read_text(encoding="utf-8")).get("overrides") or []
     return [str(s) for s in sets] or None
+
+
+def noise_overrides(experiment: str, case: str) -> list[str] | None:
+    """The ``--set`` lines of the stated, realistic sensor noise of ``experiment``'s plant for ``case``.
+
+    Read from the spec's ``[noise]`` table (:func:`satexp.experiments.space.check_noise`: a sensor kind
+    other than ``none``, its sigmas, and the ``reason`` for that level; per-case fields in
+    ``[noise.case.<case>]``).  Used by the report (:mod:`satexp.report.adapter`).
+
+    Parameters
+    ----------
+    experiment, case : str
+
+    Returns
+    -------
+    list of str or None
+        ``["sensor.kind=\\"white\\"", "sensor.sigma_q=0.001", ...]`` (the form ``satexp run --set``
+        accepts), or None when the spec states no noise level.
+
+    Raises
+    ------
+    SatexpError
+        Unknown experiment or case (one line).
+    """
+    from ..errors import SatexpError
+    from ..experiments import load_experiment
+    from ..experiments.space import noise_fields
+
+    spec = load_experiment(experiment)
+    if case not in spec.cases:
+        raise SatexpError(f"{experiment}: unknown case {case!r} (cases: {', '.join(spec.cases)})")
+    fields = noise_fields(spec, case)
+    if not fields:
+        return None
+    return set_texts({f"sensor.{k}": v for k, v in fields.items()})
