@@ -168,6 +168,21 @@ int main(void)
         defaults(&p, SX_PLANT_PENDULUM, 0);
         p.actuator.kind = (sx_actuator_kind)99;
         fails += check(sx_params_check(&p) == SX_E_ACTUATOR, "unknown actuator", 0, 0);
+        defaults(&p, SX_PLANT_PENDULUM, 0);
+        p.sensor.kind = (sx_sensor_kind)99;
+        fails += check(sx_params_check(&p) == SX_E_SENSOR, "unknown sensor", 0, 0);
+        defaults(&p, SX_PLANT_PENDULUM, 0);
+        p.sensor.kind = SX_SENSOR_WHITE;
+        p.sensor.sigma_qdot = -1e-3;
+        fails += check(sx_params_check(&p) == SX_E_PARAM, "sensor sigma < 0", 0, 0);
+        p.sensor.sigma_qdot = NAN;
+        fails += check(sx_params_check(&p) == SX_E_PARAM, "sensor sigma NaN", 0, 0);
+        defaults(&p, SX_PLANT_PENDULUM, 0);
+        p.sensor.kind = SX_SENSOR_BANDLIMITED;
+        p.sensor.fc = 0.5 / p.dt; /* at Nyquist */
+        fails += check(sx_params_check(&p) == SX_E_PARAM, "sensor fc at Nyquist", 0, 0);
+        p.sensor.fc = 0.0;
+        fails += check(sx_params_check(&p) == SX_E_PARAM, "sensor fc = 0", 0, 0);
         for (i = 0; i <= 9; i++) fails += check(sx_strerror(i) != NULL && strlen(sx_strerror(i)) > 0, "strerror", 0, 0);
     }
     { /* every actuator kind (its ops table's example fields), every anti-windup scheme of every law
@@ -205,6 +220,38 @@ int main(void)
             snprintf(what, sizeof what, "plant %s, both NNs, 5 s", sx_plant_lookup(pl)->name);
             fails += both_paths(&p, n, ref, work, V, v0, VF, vF0, tau_run, tau_step, what);
         }
+    }
+    { /* every sensor kind (its ops table's example fields) on every plant with its NNs: step == run
+       * (the band-limited state is committed in advance), and sx_sim_output is idempotent */
+        const long n = 3001;
+        char what[64];
+        sx_params p;
+        sx_sim sim;
+        sx_sample a, b;
+        int kind, pl;
+        for (kind = 0; sx_sensor_lookup(kind); kind++) {
+            const sx_sensor_ops *so = sx_sensor_lookup(kind);
+            for (pl = 1; sx_plant_lookup(pl); pl++) {
+                sx_sizes z;
+                long k;
+                defaults(&p, pl, 1);
+                p.sensor.kind = (sx_sensor_kind)kind;
+                if (so->example) so->example(&p.sensor);
+                snprintf(what, sizeof what, "plant %s NN, sensor %s", sx_plant_lookup(pl)->name, so->name);
+                fails += both_paths(&p, n, ref, work, V, v0, VF, vF0, tau_run, tau_step, what);
+                fails += check(sx_sim_sizes(&p, &z) == SX_OK && z.nsens == so->nstate * z.nx, "sensor state", pl, 1);
+                fails += check(sx_sim_init(&sim, &p, work, 1024, V, v0, VF, vF0) == SX_OK, "init", pl, 1);
+                for (k = 0; k < 50; k++) {
+                    fails += check(sx_sim_output(&sim, ref + k * z.nref, &a) == SX_OK, "output", pl, 1);
+                    fails += check(sx_sim_output(&sim, ref + k * z.nref, &b) == SX_OK, "output again", pl, 1);
+                    fails += check(memcmp(&a, &b, sizeof a) == 0, "sensor: output idempotent", pl, 1);
+                    fails += check(sx_sim_advance(&sim) == SX_OK, "advance", pl, 1);
+                }
+            }
+        }
+        /* the Gaussian is a pure function of (seed, k, i) */
+        fails += check(sx_sensor_gauss(7, 12, 1) == sx_sensor_gauss(7, 12, 1), "gauss pure", 0, 0);
+        fails += check(sx_sensor_gauss(7, 12, 1) != sx_sensor_gauss(8, 12, 1), "gauss seed", 0, 0);
     }
     printf("%d failed\n", fails);
     return fails ? 1 : 0;
