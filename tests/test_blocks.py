@@ -316,6 +316,8 @@ def test_every_kinds_validate_agrees_with_its_c_check() -> None:
             p0 = params.defaults("pendulum")
             if blk == "actuator":
                 p0.actuator.kind = kind
+            elif blk == "sensor":
+                p0.sensor.kind = kind
             else:
                 p0.controller.law = kind
         table, name = path.split(".")

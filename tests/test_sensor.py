@@ -412,3 +412,23 @@ def test_bad_noise_table_is_one_line(tmp_path: Path, table: str, key: str) -> No
 def test_registry_of_sensor_kinds() -> None:
     assert list(SENSORS) == ["none", "white", "bandlimited"]
     assert [SENSORS[k].C_VALUE for k in SENSORS] == [0, 1, 2]
+
+
+def test_python_validate_agrees_with_the_c_check_on_every_sensor_field() -> None:
+    """Each sensor field set to 0, -1, NaN or inf under each kind: Python refuses exactly when C does."""
+    require_core()
+    from satexp.engines.cbinding import _fill_struct, ffi, lib
+
+    disagree = []
+    for kind in SENSORS:
+        for name in ("sigma_q", "sigma_qdot", "sigma_fast", "fc"):
+            for v in (0.0, -1.0, math.nan, math.inf, 1.0, 499.0, 500.0):
+                p = _case("pendulum", "pd", 0.1)
+                p.sensor.kind = kind
+                setattr(p.sensor, name, v)
+                c = ffi.new("sx_params *")
+                _fill_struct(c[0], p, ffi.typeof("sx_params"), "")
+                py_ok, c_ok = not p.errors(), lib.sx_params_check(c) == 0
+                if py_ok != c_ok:
+                    disagree.append(f"{kind}: sensor.{name} = {v}: Python {py_ok}, C {c_ok}")
+    assert not disagree, "\n".join(disagree)
