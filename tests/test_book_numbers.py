@@ -53,6 +53,9 @@ NOT_TWOLINK = {name: NA("two-link arm (4.25), (4.27) only") for name in ("m1", "
 SINE_ONLY = {name: NA("used by reference kind 'sine' only") for name in ("ref_amp", "ref_omega", "ref_phase")}
 BANGBANG_ONLY = {name: NA("used by reference kind 'bangbang' only") for name in ("ref_theta_f", "ref_T")}
 EVERYWHERE_NA = {"bound": NA("numerical divergence guard of the engines, not a number of the text")}
+EVERYWHERE_NA |= {f"sensor.{name}": NA("measurement noise is our extension (issue 15 item 4): the text measures the "
+                                       "state exactly, sensor.kind = none on every shipped case (tests/test_sensor.py)")
+                  for name in ("kind", "sigma_q", "sigma_qdot", "sigma_fast", "seed")}
 NOT_PID = {name: NA("PID law only (Sec. 1.2, experiments/antiwindup.toml)")
            for name in ("antiwindup", "Ki", "Tt", "Kdz", "u_min", "u_max")}
 SATURATION_ONLY = {name: NA("used by the other actuator models only (Sec. 3.4, 7.2)")

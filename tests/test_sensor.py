@@ -432,3 +432,10 @@ def test_python_validate_agrees_with_the_c_check_on_every_sensor_field() -> None
                 if py_ok != c_ok:
                     disagree.append(f"{kind}: sensor.{name} = {v}: Python {py_ok}, C {c_ok}")
     assert not disagree, "\n".join(disagree)
+
+
+def test_every_shipped_case_measures_exactly() -> None:
+    """The text has no measurement noise: every shipped case runs sensor kind none (the NA of the book table)."""
+    for exp in find_experiments():
+        for name, p in load_experiment(exp).resolve().items():
+            assert p.sensor.kind == "none", (exp, name)
