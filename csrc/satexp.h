@@ -11,7 +11,7 @@
  *   a fast subsystem (the flexible link, Ch. 6).
  *
  * Each block kind is one value of a public enum (sx_plant_kind, sx_law_kind,
- * sx_actuator_kind) with its parameters in a plain struct; the library looks
+ * sx_actuator_kind, sx_sensor_kind) with its parameters in a plain struct; the library looks
  * up a private table of operations for it.  No callbacks cross this API.
  *
  * One sample is the S-function stages of Ch. 5 (Table 5.1):
