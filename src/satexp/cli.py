@@ -1032,7 +1032,7 @@ def cmd_verdicts(args: argparse.Namespace) -> int:
         print(f"{doc}: the verdicts table is up to date")
         return EXIT_OK
     vd.verdicts(args.rows, rd, doc, workers=args.workers, trials=args.trials, overrides=args.set or [],
-                store=store, noise=args.noise)
+                store=store, noise=args.noise, scan=args.scan)
     print(f"written into {doc}")
     return EXIT_OK
 
@@ -1292,6 +1292,8 @@ def build_parser() -> argparse.ArgumentParser:
     p.add_argument("--check", action="store_true", help="only check the table in FILE against the stored rows")
     p.add_argument("--noise", action="store_true",
                    help="also the stated sensor noise's columns (each plant's [noise] table): retuned with the noise on")
+    p.add_argument("--scan", action="store_true",
+                   help="also run the rows' controllers at 1, 10 and 30 times the stated noise (pendulum, act-pend-gain)")
     p.add_argument("--store", metavar="DIR", default=None,
                    help="where the rows are stored (default: verdicts/ beside FILE, i.e. docs/verdicts)")
     _executor_args(p, executor=None, workers="worker processes of the trials")

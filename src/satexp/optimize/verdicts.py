@@ -292,6 +292,73 @@ def _floor_below(cmp: Comparison, row: dict[str, Any], sets: list[str]) -> None:
                     "warm_sets": "tuned", "first_solve": row["floor"]}
 
 
+SCANS: tuple[tuple[str, str], ...] = (("pendulum", "pendulum"), ("act-pend-gain", "actuators"))
+"""Rows whose controllers are also run at multiples of the stated noise (:func:`compute_scan`)."""
+
+SCAN_FACTORS = (1.0, 10.0, 30.0)
+"""Multiples of the stated sigmas of the noise scan."""
+
+
+def _scaled(ns: list[str], f: float) -> list[str]:
+    out = []
+    for x in ns:
+        k, v = x.split("=", 1)
+        out.append(f"{k}={float(v) * f!r}" if k.split(".")[-1].startswith("sigma") else x)
+    return out
+
+
+def compute_scan(row: str, store: Path, runs_dir: Path, workers: int | None = None,
+                 factors: tuple[float, ...] = SCAN_FACTORS) -> dict[str, Any]:
+    """How the verdict moves with the noise level: a row's controllers at the text's gains and at their
+    noise-free tuned gains, with the stated sigmas times each factor, on the hold-out seeds.
+
+    Stored as ``<store>/scan-<row>.json`` beside the rows (the row must be stored first).
+    """
+    from ..errors import SatexpError
+
+    cmp = ROWS[row]
+    got = load_row(store, row)
+    if got is None:
+        raise SatexpError(f"scan {row}: compute the row first (satexp verdicts --rows {row})")
+    f = store / f"scan-{row}.json"
+    scan = json.loads(f.read_text(encoding="utf-8")) if f.is_file() else {"row": row, "cells": {}}
+    sets = list(got.get("sets", got.get("overrides", [])))
+    for c in cmp.cases:
+        ns = _noise_sets(cmp, c)
+        for lab, gains in (("text", []), ("tuned at σ = 0", list(got["controllers"][c]["overrides"]))):
+            for fac in factors:
+                key = f"{c}|{lab}|{fac:g}"
+                if key not in scan["cells"]:
+                    scan["cells"][key] = _evaluate(cmp.experiment, c, sets + _scaled(ns, fac) + gains, runs_dir,
+                                                   workers)["holdout"]
+                    f.parent.mkdir(parents=True, exist_ok=True)
+                    f.write_text(json.dumps(scan, indent=1, sort_keys=True), encoding="utf-8")
+    return scan
+
+
+def _scan_table(store: Path) -> list[str]:
+    lines: list[str] = []
+    for row, _ in SCANS:
+        f = store / f"scan-{row}.json"
+        got = load_row(store, row)
+        if not f.is_file() or got is None:
+            continue
+        cells = json.loads(f.read_text(encoding="utf-8"))["cells"]
+        facs = sorted({float(k.split("|")[2]) for k in cells})
+        if not lines:
+            lines += ["| comparison | controller | gains | σ = 0 | " + " | ".join(f"{x:g}× stated" for x in facs)
+                      + " |", "|---|---|---|---|" + "---|" * len(facs)]
+        for c in ROWS[row].cases:
+            for lab, src in (("text", "text"), ("tuned at σ = 0", "tuned")):
+                h0 = got["controllers"][c].get(src)
+                vals = [_ci(h0) + f" (u_tv {_tv(h0)})"]
+                for x in facs:
+                    h = cells.get(f"{c}|{lab}|{x:g}")
+                    vals.append(_ci(h) + f" (u_tv {_tv(h)})" if h else "—")
+                lines.append(f"| {row} | {c} | {lab} | " + " | ".join(vals) + " |")
+    return lines
+
+
 def _ci(h: dict[str, Any] | None) -> str:
     if not h or h.get("mean") is None:
         return "diverged" if h else "—"
@@ -395,6 +462,10 @@ def render(store: Path) -> str:
               "noise' = retuned with the noise on (the same budget); 'source gains' = the reduced-model or "
               "nominal-actuator gains tuned at σ = 0, unchanged; the floor is the noise-free one.", ""]
     lines += _noise_table(noisy)
+    scan = _scan_table(store)
+    if scan:
+        lines += ["", "**The noise level varied** (e_rms (u_tv) on the hold-out seeds, the stated sigmas times "
+                  "each factor, white; `satexp verdicts --rows ROW --scan`):", ""] + scan
     no_noise = [c for c, r in have["main"] + have["actuators"] if not r.get("noise")]
     if missing or no_noise:
         est = sum(c.est_min for c in missing)
@@ -433,7 +504,7 @@ def write(doc: Path, store: Path) -> str:
 
 def verdicts(rows: list[str] | None, runs_dir: Path, doc: Path | None = None, workers: int | None = None,
              trials: int | None = None, overrides: Any = (), store: Path | None = None,
-             noise: bool = False) -> str:
+             noise: bool = False, scan: bool = False) -> str:
     """Compute (or resume) ``rows`` (default: none, just render), then write the table into ``doc``.
 
     Parameters
@@ -449,6 +520,8 @@ def verdicts(rows: list[str] | None, runs_dir: Path, doc: Path | None = None, wo
         Where the rows are stored (default ``<runs>/verdicts``).
     noise : bool
         Also the stated sensor noise's columns.
+    scan : bool
+        Also the noise scan of the rows in :data:`SCANS` (:func:`compute_scan`).
 
     Returns
     -------
@@ -475,6 +548,8 @@ def verdicts(rows: list[str] | None, runs_dir: Path, doc: Path | None = None, wo
             raise SatexpError(f"--rows {r!r}: unknown comparison (have: all, main, actuators, {', '.join(ROWS)})")
     for r in names:
         compute_row(ROWS[r], runs_dir, workers=workers, trials=trials, overrides=overrides, store=store, noise=noise)
+        if scan and r in dict(SCANS):
+            compute_scan(r, store, runs_dir, workers=workers)
     return write(doc, store) if doc is not None else render(store)
 
 
