@@ -97,3 +97,29 @@ def test_the_report_finds_tuned_gains_in_stored_rows_where_no_study_is(tmp_path:
         assert adapter.tuned_sets("pendulum", c, empty, store) == row["controllers"][c]["overrides"]
         assert isinstance(adapter.tuned_sets("pendulum", c, empty), adapter.Pending)
     assert vd.tuned_from_rows(store, "pendulum", "pd", noise=True) is None  # no noise columns stored
+
+
+def test_noise_columns_evaluate_the_noise_free_gains_under_the_stated_noise(tmp_path: Path) -> None:
+    """--noise: the 'tuned at sigma = 0' cell is the stored gains under the spec's [noise] sets, equal to direct
+    `satexp.run` calls with both (an independent path), and the noise does move the figures."""
+    import numpy as np
+
+    import satexp
+    from satexp.optimize import noise_overrides
+
+    store, runs = tmp_path / "store", tmp_path / "runs"
+    row = vd.compute_row(vd.ROWS["pendulum"], runs, workers=1, trials=2, overrides=["t_final=1"], store=store,
+                         noise=True)
+    for c in ("pd", "nn"):
+        d = row["noise"][c]
+        ns = noise_overrides("pendulum", c)
+        assert d["noise_sets"] == ns and any("sigma_q" in x for x in ns)
+        sets = ["t_final=1"] + ns + row["controllers"][c]["overrides"]
+        direct = [satexp.run("pendulum", seed=k, cases=[c], overrides=sets).cases[c].metrics["e_rms"]
+                  for k in range(5, 25)]
+        np.testing.assert_allclose(d["zero_tuned"]["holdout"]["values"], direct, rtol=0, atol=0)
+        clean = row["controllers"][c]["tuned"]["values"]
+        assert not np.array_equal(direct, clean)  # the noise reaches the loop
+        assert d["tuned"]["mean"] >= row["floor"]["e_rms"] * (1 - 1e-6)  # the noise-free floor bounds it
+        assert d["text"]["means"]["u_tv"] > row["controllers"][c]["text"]["means"]["u_tv"]  # noise costs effort
+    assert "With the stated sensor noise" in vd.render(store) and "| pendulum | pd | kind=white" in vd.render(store)
