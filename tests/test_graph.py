@@ -64,3 +64,17 @@ def test_the_actuator_kind_and_law_name_the_blocks():
     req = make_request(load_experiment("antiwindup"))
     laws = {dict(zip(loop_graph(c, p).ids, loop_graph(c, p).labels))["block:law"] for c, p in req.cases.items()}
     assert any("PID law" in x for x in laws)
+
+
+def test_a_noisy_case_shows_its_sensor_between_the_plant_and_the_law():
+    """With sensor noise on, the law reads y (the sensor block's output), not the plant's x."""
+    import satexp
+
+    res = satexp.run("pendulum", cases=["nn"], overrides=["t_final=0.01", "sensor.kind=\"white\"",
+                                                          "sensor.sigma_q=0.001"])
+    g = loop_graph("nn", res.cases["nn"].params)
+    assert "sensor" in g.blocks
+    assert ("block:plant", "signal:x:plant-sensor") in g.edges and ("signal:y:sensor-law", "block:law") in g.edges
+    assert not any(e[0] == "signal:x:plant-law" for e in g.edges)
+    clean = loop_graph("nn", satexp.run("pendulum", cases=["nn"], overrides=["t_final=0.01"]).cases["nn"].params)
+    assert "sensor" not in clean.blocks and ("signal:x:plant-law", "block:law") in clean.edges

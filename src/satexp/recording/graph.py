@@ -34,7 +34,7 @@ GRAPH_ROOT = "/diagram"
 BLOCK_COLOR = {
     "reference": (120, 120, 120), "law": (31, 119, 180), "sum": (90, 90, 90), "nn": (214, 39, 40),
     "actuator": (255, 127, 14), "plant": (44, 160, 44), "fast": (148, 103, 189), "estimator": (23, 190, 207),
-    "fast_nn": (231, 41, 138),
+    "fast_nn": (231, 41, 138), "sensor": (188, 189, 34),
 }
 SIGNAL_COLOR = (60, 60, 60)
 BLOCK_RADIUS, SIGNAL_RADIUS = 14.0, 4.0
@@ -65,7 +65,8 @@ class LoopGraph:
     edges : list of (str, str)
         Directed: block -> signal node -> block.
     blocks : list of str
-        The block names present (reference, law, sum, nn, actuator, plant, fast, estimator, fast_nn).
+        The block names present (reference, law, sum, nn, actuator, plant, fast, estimator, fast_nn,
+        sensor).
     signals : dict of str to str
         Signal node id -> the entity path it is labelled with.
     """
@@ -148,7 +149,16 @@ def loop_graph(case: str, p: Params) -> LoopGraph:
             (3 * X, 0.0))
     g.block("plant", _PLANT.get(p.plant, f"plant\n{p.plant}"), (4 * X, 0.0))
     g.wire("reference", "law", sig["xd"], offset=(0.0, -60.0))
-    g.wire("plant", "law", sig["x"], offset=(0.0, -200.0))
+    if p.sensor.kind != "none":  # issue 15 item 4: the controller side reads y = x + n (docs/fidelity.md 9)
+        sn = p.sensor
+        what = f"sigma_q {sn.sigma_q:g}, sigma_qdot {sn.sigma_qdot:g}" + (
+            f", sigma_fast {sn.sigma_fast:g}" if p.nfast or p.plant == "flexible_arm" else "") + (
+            f", f_c {sn.fc:g} Hz" if sn.kind == "bandlimited" else "")
+        g.block("sensor", f"sensor: y = x + n\n{sn.kind} noise ({what})", (2.5 * X, -420.0))
+        g.wire("plant", "sensor", sig["x"], offset=(0.0, -40.0))
+        g.wire("sensor", "law", sig["y"], offset=(0.0, -40.0))
+    else:
+        g.wire("plant", "law", sig["x"], offset=(0.0, -200.0))
     if p.nn.on:
         g.wire("law", "sum", sig["w"], offset=(0.0, -60.0))
         g.wire("law", "nn", sig["e"], offset=(-110.0, 0.0))
