@@ -329,3 +329,24 @@ def test_bad_report_arguments_one_line(tmp_path: Path, argv: list[str], words: l
     rc = cli.main([*argv, "--out", str(tmp_path / "o"), "--runs-dir", str(tmp_path / "r"), "--no-progress"])
     err = capsys.readouterr().err.strip()
     assert rc == 2 and len(err.splitlines()) == 1 and all(w in err for w in words), err
+
+
+def test_the_nominal_tuned_gains_are_moved_onto_each_actuator_models_case(tmp_path: Path) -> None:
+    """A tuned line is scoped to its case (`case.pend-sat_pd.controller.Kv=...`); run on the m = 0.5 case as it
+    is, it would be ignored and the column would repeat the text's gains.  The sweeps of 'tuned on m = 1'
+    carry the lines moved onto the model's own case."""
+    import json as _json
+
+    from satexp.report import build as b
+
+    store = tmp_path / "verdicts"
+    store.mkdir()
+    rows = {"act-pend-sat": {"pend-sat_pd": ["case.pend-sat_pd.controller.Kv=[500.0]"],
+                             "pend-sat_nn": ["case.pend-sat_nn.controller.Kv=[400.0]"]}}
+    for name, ctrl in rows.items():
+        (store / f"{name}.json").write_text(_json.dumps({"row": name, "controllers": {
+            c: {"overrides": o} for c, o in ctrl.items()}}))
+    assert adapter.moved(["case.a.x=1", "t_final=2"], "a", "b") == ["case.b.x=1", "t_final=2"]
+    _, defs = b._instruments([], True, tmp_path / "runs", {}, (), store)
+    d = {x.key: x for x in defs}["act-tuned-pend-gain-pd"]
+    assert "case.pend-gain_pd.controller.Kv=[500.0]" in d.sets and not any("pend-sat_pd" in x for x in d.sets)

@@ -170,6 +170,8 @@ def _instruments(chapters: list[Chapter], actuators: bool, runs_dir: Path, t_fin
                             t = got[f"tuned/actuators/{src}"]
                         else:
                             t = ask("tuned", "actuators", src)
+                            if not isinstance(t, adapter.Pending) and src != case:
+                                t = adapter.moved(list(t), src, case)  # the nominal gains, on this model's case
                         if not isinstance(t, adapter.Pending):
                             defs.append(SweepDef(f"act-{kind}-{plant}-{m}-{c}", "actuators", (case,), (),
                                                  extra + tuple(t) + user, "main", "none"))
@@ -179,6 +181,7 @@ def _instruments(chapters: list[Chapter], actuators: bool, runs_dir: Path, t_fin
                                              extra + tuple(nz) + user, "main", "none"))
                         t = ask("tuned", "actuators", f"{plant}-sat_{c}")
                         if not isinstance(t, adapter.Pending):  # tuned on m = 1 without noise, then noise on
+                            t = adapter.moved(list(t), f"{plant}-sat_{c}", case)
                             defs.append(SweepDef(f"act-tuned_noise-{plant}-{m}-{c}", "actuators", (case,), (),
                                                  extra + tuple(t) + tuple(nz) + user, "main", "none"))
     return got, defs
@@ -478,9 +481,12 @@ def _actuators(agg: _Agg, runs_root: Path, sets: list[str], floor_cache: dict[st
                 for kind, src, ask in (("tuned", f"{plant}-sat_{c}", "tuned"), ("retuned", retuned, "tuned"),
                                        ("noise", case, "noise"), ("tuned_noise", case, "noise")):
                     v = instruments.get(f"{ask}/actuators/{src}", adapter.Pending())
+                    if kind == "tuned" and not isinstance(v, adapter.Pending) and src != case:
+                        v = adapter.moved(list(v), src, case)
                     if kind == "tuned_noise" and not isinstance(v, adapter.Pending):
                         t = instruments.get(f"tuned/actuators/{plant}-sat_{c}", adapter.Pending())
-                        v = t if isinstance(t, adapter.Pending) else list(t) + list(v)
+                        v = t if isinstance(t, adapter.Pending) else adapter.moved(list(t), f"{plant}-sat_{c}",
+                                                                                   case) + list(v)
                     k = f"act-{kind}-{plant}-{m}-{c}"
                     if isinstance(v, adapter.Pending) or k not in agg.ids:
                         cols[f"{c}_{kind}"], col_stats[f"{c}_{kind}"] = str(v), None
