@@ -526,17 +526,20 @@ def _noise_statement(tables: list[dict[str, Any]], instruments: dict[str, Any]) 
     if not all(math.isfinite(v) for v in (nn_text, pd_text, pd_hi, pd_hi0)):
         return ("with the noise block's stated level (" + " ".join(noise) + "): some noise runs are missing, "
                 "so the question is not answered here")
-    best = min((pd_hi, "the PD tuned for m = 1"), (nn_text, "the NN at the text's gains"),
-               (nn_hi, "the NN tuned for m = 1"), (pd_text, "the PD at the text's gains"),
-               key=lambda x: x[0] if math.isfinite(x[0]) else math.inf)
-    return (f"with the stated noise ({' '.join(noise)}), pendulum at m = 0.5: PD at the text's gains "
-            f"{pd_text:.4g}, NN at the text's gains {nn_text:.4g} (NN/PD {nn_text / pd_text:.3g}); the PD tuned "
-            f"for m = 1 (no noise) {pd_hi:.4g} (at m = 1 with the same noise {pd_hi0:.4g}), the NN tuned for m = 1 "
-            f"{nn_hi:.4g}. The lowest is {best[1]}; the high-gain PD is "
-            + ("unaffected by m = 0.5 under noise too (within 10 % of its m = 1 figure)"
-               if pd_hi <= 1.1 * pd_hi0 else f"{pd_hi / pd_hi0:.3g}x worse at m = 0.5 than at m = 1 under noise")
-            + (", and the NN's halving of the PD's error (text gains) "
-               + ("holds" if nn_text <= 0.6 * pd_text else "does not hold") + " under noise"))
+    a_holds = nn_text <= 0.6 * pd_text
+    b_holds = pd_hi <= 1.1 * pd_hi0
+    verdict = {(True, True): "both readings hold", (True, False): "only the first reading holds",
+               (False, True): "only the second reading holds", (False, False): "neither reading holds"}
+    lead = (f"the high-gain PD tuned for m = 1 is {nn_text / pd_hi:.3g}x below the NN at the text's gains, so "
+            "at this noise level the NN earns its keep only against a PD at the text's modest gains"
+            if pd_hi < nn_text else
+            f"the NN at the text's gains is {pd_hi / nn_text:.3g}x below the high-gain PD tuned for m = 1, so "
+            "under this noise the NN earns its keep")
+    return (f"with the stated noise ({' '.join(noise)}), pendulum at m = 0.5: (1) \"the NN halves the PD's error\" "
+            f"(text gains: PD {pd_text:.4g}, NN {nn_text:.4g}, NN/PD {nn_text / pd_text:.3g}) and (2) \"a high-gain "
+            f"PD tuned for m = 1 is unaffected by m = 0.5\" (tuned without noise: {pd_hi:.4g} at m = 0.5 against "
+            f"{pd_hi0:.4g} at m = 1, both with the noise; the NN tuned for m = 1: {nn_hi:.4g}): {verdict[(a_holds, b_holds)]}; "
+            f"{lead} (docs/fidelity.md section 8 varies the noise level: 1x, 10x, 30x)")
 
 
 def _gain(ch: Chapter, agg: _Agg) -> dict[str, Any] | None:
