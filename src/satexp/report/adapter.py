@@ -114,12 +114,13 @@ def floor_metrics(experiment: str, case: str, runs_dir: Path, sets: list[str] | 
     Returns
     -------
     dict of str to float or Pending
-        ``e_rms`` (and ``J``, ``solve_s``, ``iterations`` when given).
+        ``e_rms`` (and ``J``, ``solve_s``, ``iterations`` when given), and ``trace``: ``{"t", "e1"}``, the
+        floor's e1*(t) (every k-th sample, at most about 2000 points) for the figures.
     """
     fn = _api("floor")
     if fn is None:
         return Pending()
-    key = f"{MODULE}/{experiment}/{case}/{' '.join(sets or [])}"
+    key = f"{MODULE}/v2/{experiment}/{case}/{' '.join(sets or [])}"  # v2: with the e1*(t) trace
     if cache is not None and key in cache:
         hit = cache[key]
         return Pending(hit["pending"]) if "pending" in hit else dict(hit)
@@ -142,6 +143,11 @@ def floor_metrics(experiment: str, case: str, runs_dir: Path, sets: list[str] | 
             out = Pending("not measured (the floor returned no e_rms)")
         else:
             out = {k: float(v) for k, v in m.items() if isinstance(v, (int, float))}
+            sol = None if isinstance(res, dict) else getattr(res, "solution", None)
+            E, t = getattr(sol, "E", None), getattr(sol, "t", None)
+            if E is not None and t is not None and len(t):  # e1*(t) for the figures, at most ~2000 points
+                step = max(1, len(t) // 2000)
+                out["trace"] = {"t": [float(x) for x in t[::step]], "e1": [float(x) for x in E[::step, 0]]}
     if cache is not None:
         cache[key] = {"pending": out.why} if isinstance(out, Pending) else dict(out)
     return out

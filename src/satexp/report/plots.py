@@ -111,7 +111,14 @@ def draw_all(numbers: dict[str, Any], agg: Any, runs_root: Path, out: Path) -> l
         if cl["best_classical"]:
             _envelope(ax, env_of(f"aw-{cl['claim']}"), f"g000-{cl['best_classical']}",
                       f"best classical: {cl['best_classical']}", COLORS["aw"])
-        floor_note = "floor: not measured yet (issue 15)"
+        fl_row = next((r for r in cl["rows"] if r.get("kind") == "floor"), {})
+        trace = (fl_row.get("floor") or {}).get("trace")
+        if trace:
+            ax.plot(trace["t"], trace["e1"], color=COLORS["floor"], lw=0.9, ls="--",
+                    label="floor: the optimal input inside the limits (IPOPT)")
+            floor_note = "floor: dashed, the least error of any input inside the limits"
+        else:
+            floor_note = "floor: " + str(fl_row.get("pending") or "not measured")
         ax.set_xlabel("t [s]")
         ax.set_ylabel("e1 [rad]")
         ax.set_title(f"{ch.figures}: e1, PD vs NN vs best classical scheme ({floor_note})", fontsize=9)
