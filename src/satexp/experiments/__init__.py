@@ -82,6 +82,24 @@ def experiment_path(name: str) -> Path:
     return found[name]
 
 
+_LOADED: dict[tuple[str, int, int], ExperimentSpec] = {}
+
+
 def load_experiment(name: str) -> ExperimentSpec:
-    """Load and validate an experiment spec by name."""
-    return load_spec(experiment_path(name))
+    """Load and validate an experiment spec by name.
+
+    A spec file loaded before in this process, unchanged since (same path, size and modification
+    time), is not parsed and validated again: the report and ``satexp verdicts`` ask for the same
+    spec hundreds of times.  Nothing modifies a loaded spec (its resolution copies).
+    """
+    path = experiment_path(name)
+    try:
+        st = Path(path).stat()
+    except OSError:
+        return load_spec(path)
+    key = (str(Path(path).resolve()), st.st_mtime_ns, st.st_size)
+    if key not in _LOADED:
+        if len(_LOADED) > 64:
+            _LOADED.clear()
+        _LOADED[key] = load_spec(path)
+    return _LOADED[key]

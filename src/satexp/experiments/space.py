@@ -366,12 +366,20 @@ def check_noise(spec: Any, raw: Any, resolved: dict[str, Params] | None = None) 
             raise SpecError(where, f"noise.case.{cname}", "expected a table of sensor fields")
         per[cname] = fields_of(t, f"noise.case.{cname}", False)
     resolved = resolved if resolved is not None else spec.resolve()
+    seen: set[str] = set()
     for cname, p in resolved.items():
         merged = {**top, **per.get(cname, {})}
         key_of = {k: (f"noise.case.{cname}.{k}" if k in per.get(cname, {}) else f"noise.{k}") for k in merged}
         if merged.get("kind", p.sensor.kind) == "none":
             raise SpecError(where, "noise.kind", "expected a sensor kind other than 'none' (white, bandlimited)")
-        q = p.replace(sensor={**dataclasses.asdict(p.sensor), **merged})
+        sensor = {**dataclasses.asdict(p.sensor), **merged}
+        # the sensor's domain depends on its own fields and dt only: each distinct pair is checked once
+        # (a whole-Params check per case made every spec load of a 30-case spec ~3x slower)
+        sig = repr((sorted(sensor.items()), p.dt, p.plant))
+        if sig in seen:
+            continue
+        seen.add(sig)
+        q = p.replace(sensor=sensor)
         errs = q.errors()
         if errs:
             paths, msg = errs[0]
