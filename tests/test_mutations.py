@@ -260,7 +260,9 @@ def test_an_interrupted_sweep_is_never_complete(tmp_path: Path) -> None:
     require_core()
     env = dict(os.environ, PYTHONPATH=str(ROOT / "src"))
     args = [sys.executable, "-m", "satexp.cli", "sweep", "pendulum", "--seeds", "0:400", "--case", "nn",
-            "--workers", "1", "--no-progress", "--runs-dir", str(tmp_path)]  # 20 s runs: seconds left after 10 rows
+            "--workers", "1", "--no-progress", "--runs-dir", str(tmp_path),
+            "--set", "t_final=60"]  # 60 s runs, ~25 ms each: about 10 s of work left after the first 10 rows
+    # (the 20 s runs of before took 3.6 s in all on an idle machine: under load the first rows were seen late)
     p = subprocess.Popen(args, stdout=subprocess.PIPE, stderr=subprocess.PIPE, env=env, text=True)
     reg = tmp_path / "registry.sqlite"
     t0 = time.monotonic()

@@ -10,6 +10,8 @@ band-limited noise and 0 for white noise; the law's definitions of e for the tru
 
 from __future__ import annotations
 
+import re
+
 import copy
 import hashlib
 import math
@@ -337,6 +339,8 @@ def test_cli_runs_with_noise_on_every_experiment(tmp_path: Path) -> None:
 def _scratch(tmp_path: Path, extra: str) -> Path:
     src = (ROOT / "experiments" / "pendulum.toml").read_text(encoding="utf-8")
     src = src.replace('name = "pendulum"', 'name = "scratchnoise"', 1)
+    src = re.sub(r"\n\[noise\]\n.*?\nreason = [^\n]*\n", "\n", src, count=1, flags=re.S)  # the shipped level
+    assert "[noise]" not in src
     d = tmp_path / "specs"
     d.mkdir(exist_ok=True)
     (d / "scratchnoise.toml").write_text(src + "\n" + extra, encoding="utf-8")
@@ -382,9 +386,14 @@ def test_noise_overrides_reads_the_noise_table(tmp_path: Path, monkeypatch: pyte
     assert (p.sensor.kind, p.sensor.sigma_q, p.sensor.sigma_qdot) == ("white", 1e-3, 1e-2)
     q = load_experiment("scratchnoise").resolve([parse_override(s) for s in nn], cases=["nn"])["nn"]
     assert q.sensor.sigma_q == 2e-3
-    for exp in find_experiments():  # the shipped specs state none (the coordinator adds them)
-        if exp != "scratchnoise" and "noise" not in (ROOT / "experiments" / f"{exp}.toml").read_text():
-            assert noise_overrides(exp, next(iter(load_experiment(exp).cases))) is None
+    monkeypatch.delenv("SATEXP_EXPERIMENTS")
+    for exp in find_experiments():  # every shipped spec states its realistic level, with its reason
+        spec = load_experiment(exp)
+        assert spec.noise and spec.noise["reason"], exp
+        for c in spec.cases:
+            got = noise_overrides(exp, c)
+            assert got and 'sensor.kind="white"' in got and "sensor.sigma_q=0.001" in got, (exp, c, got)
+    monkeypatch.setenv("SATEXP_EXPERIMENTS", str(_scratch(tmp_path, NOISE_OK)))
     with pytest.raises(SatexpError, match="unknown case"):
         noise_overrides("scratchnoise", "nope")
 

@@ -171,4 +171,4 @@ def test_search_space_errors_are_one_line(tmp_path: Path, monkeypatch: pytest.Mo
         assert rc == 2 and want in err and "tune.space.pd" in err and len(err.splitlines()) == 1, err
     monkeypatch.delenv("SATEXP_EXPERIMENTS")
     with pytest.raises(SatexpError, match="no search space"):
-        satexp.tune("actuators", "pend-sat_pd", trials=1, runs_dir=tmp_path / "r")
+        satexp.tune("flexible_accel", "open_loop", trials=1, runs_dir=tmp_path / "r")

@@ -82,22 +82,25 @@ def experiment_path(name: str) -> Path:
     return found[name]
 
 
-_LOADED: dict[tuple[str, int, int], ExperimentSpec] = {}
+_LOADED: dict[tuple[str, str], ExperimentSpec] = {}
 
 
 def load_experiment(name: str) -> ExperimentSpec:
     """Load and validate an experiment spec by name.
 
-    A spec file loaded before in this process, unchanged since (same path, size and modification
-    time), is not parsed and validated again: the report and ``satexp verdicts`` ask for the same
-    spec hundreds of times.  Nothing modifies a loaded spec (its resolution copies).
+    A spec file loaded before in this process, unchanged since (same path and the same bytes: a
+    modification time can repeat within the file system's clock tick), is not parsed and validated
+    again: the report and ``satexp verdicts`` ask for the same spec hundreds of times.  Nothing
+    modifies a loaded spec (its resolution copies).
     """
+    import hashlib
+
     path = experiment_path(name)
     try:
-        st = Path(path).stat()
+        data = Path(path).read_bytes()
     except OSError:
         return load_spec(path)
-    key = (str(Path(path).resolve()), st.st_mtime_ns, st.st_size)
+    key = (str(Path(path).resolve()), hashlib.sha256(data).hexdigest())
     if key not in _LOADED:
         if len(_LOADED) > 64:
             _LOADED.clear()
