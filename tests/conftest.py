@@ -65,3 +65,18 @@ def assert_signals_close(a: SimResult, b: SimResult, tol: float = 1e-9) -> None:
                 f"signal {name}[{j}] differs at t = {a.t[k]:.4f} s: {a.engine} = {xv!r}, "
                 f"{b.engine} = {yv!r} (|diff| = {abs(xv - yv):.3e} > {tol:g} x {scale:.3g})"
             )
+
+
+def fresh_signals() -> None:
+    """``preexec_fn`` of a child that a test interrupts: SIGINT and SIGTERM at their defaults, unblocked.
+
+    A child inherits its parent's ignored and blocked signals across exec, and Python installs its
+    KeyboardInterrupt handler only where SIGINT is not ignored at start-up; a pytest worker that earlier
+    ran something leaving SIGINT ignored or blocked would otherwise start a satexp that never sees the
+    test's Ctrl-C (the sweep then completes, rc 0). A user's shell starts satexp with the defaults.
+    """
+    import signal
+
+    signal.signal(signal.SIGINT, signal.SIG_DFL)
+    signal.signal(signal.SIGTERM, signal.SIG_DFL)
+    signal.pthread_sigmask(signal.SIG_UNBLOCK, {signal.SIGINT, signal.SIGTERM})

@@ -13,6 +13,7 @@ import time
 from pathlib import Path
 
 import pytest
+from conftest import fresh_signals
 
 import satexp
 from satexp import cli
@@ -44,7 +45,7 @@ def env_with_src() -> dict[str, str]:
 
 def satexp_proc(*args: str) -> subprocess.Popen[str]:
     return subprocess.Popen([sys.executable, "-m", "satexp.cli", *args], env=env_with_src(),
-                            stdout=subprocess.PIPE, stderr=subprocess.PIPE, text=True)
+                            stdout=subprocess.PIPE, stderr=subprocess.PIPE, text=True, preexec_fn=fresh_signals)
 
 
 def satexp_run(*args: str, timeout: float = 300) -> subprocess.CompletedProcess[str]:

@@ -32,6 +32,7 @@ from pathlib import Path
 from typing import Any
 
 import pytest
+from conftest import fresh_signals
 
 import satexp
 
@@ -55,7 +56,7 @@ def satexp(*args: str, timeout: float = 120) -> subprocess.CompletedProcess[str]
 def satexp_proc(*args: str, ready: Path | None = None) -> subprocess.Popen[str]:
     env = env_with_src() if ready is None else {**env_with_src(), "SATEXP_READY_FILE": str(ready)}
     return subprocess.Popen([sys.executable, "-m", "satexp.cli", *args], env=env,
-                            stdout=subprocess.PIPE, stderr=subprocess.PIPE, text=True)
+                            stdout=subprocess.PIPE, stderr=subprocess.PIPE, text=True, preexec_fn=fresh_signals)
 
 
 def wait_ready(p: subprocess.Popen[str], ready: Path, limit: float = 60.0) -> None:

@@ -32,7 +32,7 @@ from pathlib import Path
 
 import numpy as np
 import pytest
-from conftest import require_core
+from conftest import fresh_signals, require_core
 
 from satexp.core.params import Params, pid_base_law
 from satexp.core.result import SimResult
@@ -263,7 +263,8 @@ def test_an_interrupted_sweep_is_never_complete(tmp_path: Path) -> None:
             "--workers", "1", "--no-progress", "--runs-dir", str(tmp_path),
             "--set", "t_final=60"]  # 60 s runs, ~25 ms each: about 10 s of work left after the first 10 rows
     # (the 20 s runs of before took 3.6 s in all on an idle machine: under load the first rows were seen late)
-    p = subprocess.Popen(args, stdout=subprocess.PIPE, stderr=subprocess.PIPE, env=env, text=True)
+    p = subprocess.Popen(args, stdout=subprocess.PIPE, stderr=subprocess.PIPE, env=env, text=True,
+                         preexec_fn=fresh_signals)
     reg = tmp_path / "registry.sqlite"
     t0 = time.monotonic()
     n_done = 0
@@ -278,6 +279,9 @@ def test_an_interrupted_sweep_is_never_complete(tmp_path: Path) -> None:
                 break
         time.sleep(0.05)
     assert n_done >= 10, "the sweep did not get going"
+    status = Path(f"/proc/{p.pid}/status").read_text() if Path(f"/proc/{p.pid}/status").exists() else ""
+    masks = {k: int(v, 16) for k, v in (ln.split(":\t") for ln in status.splitlines() if ln[:6] in ("SigIgn", "SigBlk"))}
+    assert not any(m & (1 << (signal.SIGINT - 1)) for m in masks.values()), masks  # the child can see Ctrl-C
     p.send_signal(signal.SIGINT)
     out, err = p.communicate(timeout=60)
     assert p.returncode == 130, (out, err)
