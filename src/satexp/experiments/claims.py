@@ -23,7 +23,6 @@ of the linearised closed loop (PD + K_F, no saturation) on that plant.
 
 from __future__ import annotations
 
-import re
 from dataclasses import dataclass
 from pathlib import Path
 
@@ -208,19 +207,13 @@ def write(doc: Path, seeds: int = 20) -> str:
     str
         The table written.
     """
-    table = render(seeds)
-    text = doc.read_text(encoding="utf-8") if doc.exists() else ""
-    pat = re.compile(re.escape(BEGIN) + r".*?" + re.escape(END), re.S)
-    if pat.search(text):
-        text = pat.sub(lambda _m: table, text)
-    else:
-        text = text.rstrip("\n") + "\n\n" + table + "\n"
-    doc.write_text(text, encoding="utf-8")
-    return table
+    from .docblock import put
+
+    return put(doc, BEGIN, END, render(seeds))
 
 
 def current(doc: Path) -> str | None:
     """The table now in ``doc`` (between the markers), or None."""
-    text = doc.read_text(encoding="utf-8") if doc.exists() else ""
-    m = re.search(re.escape(BEGIN) + r".*?" + re.escape(END), text, re.S)
-    return m.group(0) if m else None
+    from .docblock import current as block
+
+    return block(doc, BEGIN, END)

@@ -496,26 +496,28 @@ def floor(experiment: str, cases: list[str] | None = None, seed: int | str | Non
     w = np.ones(m.nj) if weights is None else np.asarray(weights, dtype=np.float64)
     yd = reference_rows(p)[:, : m.nj]
     ctrl: dict[str, dict[str, Any]] = {}
-    best, best_J = None, math.inf
+    best, best_J, best_out = None, math.inf, None
+
+    def cost(o: Any) -> float:
+        """The floor's cost of a controller's run (inf where it did not finish the horizon)."""
+        if o.result.status != "ok" or o.result.n != p.n_samples:
+            return math.inf
+        Xc = controller_sequences(o.params, o.result.signals)[1]
+        return position_cost(Xc[:, : m.nj] - yd[: Xc.shape[0]], w)
+
     for c, o in out.cases.items():
-        full = o.result.status == "ok" and o.result.n == p.n_samples
-        Uc, Xc = controller_sequences(o.params, o.result.signals)
-        J = position_cost(Xc[:, : m.nj] - yd[: Xc.shape[0]], w) if full else math.inf
+        J = cost(o)
         ctrl[c] = {"J": J, "e_rms": float(o.metrics.get("e_rms", math.nan)), "status": o.result.status}
-        if full and J < best_J:
-            best, best_J = c, J
-    best_out = out.cases[best] if best is not None else None
-    for i, alt in enumerate(warm_sets or ()):
+        if J < best_J:
+            best, best_J, best_out = c, J, o
+    for i, alt in enumerate(warm_sets or ()):  # more candidates: the same cases with these sets added
         alt_sets = sets + _overrides(alt)
         reqa = runs.make_request(spec, seed=seed, engine=engine, cases=names, sets=alt_sets)
         outa = runs.compute(runs.RunRequest(reqa.experiment, reqa.seed, reqa.engine,
                                             {c: reqa.cases[c] for c in names}, {c: "" for c in names}, [],
                                             dict(reqa.meta), list(alt_sets)))
         for c, o in outa.cases.items():
-            if o.result.status != "ok" or o.result.n != p.n_samples:
-                continue
-            Uc, Xc = controller_sequences(o.params, o.result.signals)
-            J = position_cost(Xc[:, : m.nj] - yd[: Xc.shape[0]], w)
+            J = cost(o)
             if J < best_J:
                 best, best_J, best_out = f"{c} (warm set {i})", J, o
     wst = None

@@ -21,7 +21,6 @@ noise-free tuned gains evaluated under the noise.  Rows may be stored outside th
 from __future__ import annotations
 
 import json
-import re
 from dataclasses import dataclass
 from pathlib import Path
 from typing import Any
@@ -140,8 +139,9 @@ def tuned_from_rows(store: Path, experiment: str, case: str, noise: bool = False
     return None
 
 
-def _moved(sets: list[str], src: str, dst: str) -> list[str]:
-    """``case.<src>.KEY=V`` lines of a tuned study, moved onto case ``dst``."""
+def move_sets(sets: list[str], src: str, dst: str) -> list[str]:
+    """``case.<src>.KEY=V`` lines of a tuned study, moved onto case ``dst`` (a line for a case a run does not
+    select is ignored, so the move is what makes "the same gains, unchanged, on another case")."""
     pre = f"case.{src}."
     return [f"case.{dst}." + s[len(pre):] if s.startswith(pre) else s for s in sets]
 
@@ -152,6 +152,27 @@ def _evaluate(experiment: str, case: str, sets: list[str], runs_dir: Path, worke
 
     res = tune(experiment, cases=[case], trials=1, overrides=sets, runs_dir=runs_dir, workers=workers)[case]
     return {"study_id": res.study_id, "sets": list(sets), "holdout": res.baseline.to_dict() if res.baseline else None}
+
+
+def _tuned(cmp: Comparison, case: str, sets: list[str], trials: int | None, runs_dir: Path,
+           workers: int | None) -> dict[str, Any]:
+    """One controller tuned on the spec's budget (its study resumed): the row's entry."""
+    from .tune import tune
+
+    res = tune(cmp.experiment, cases=[case], trials=trials, overrides=sets, runs_dir=runs_dir, workers=workers)[case]
+    return {"study_id": res.study_id, "trials": res.done + res.skipped,
+            "tuned": res.holdout.to_dict() if res.holdout else None,
+            "text": res.baseline.to_dict() if res.baseline else None, "overrides": list(res.overrides)}
+
+
+def _unchanged(cmp: Comparison, src: dict[str, Any], case: str, sets: list[str], runs_dir: Path,
+               workers: int | None) -> dict[str, Any] | None:
+    """The source row's tuned gains of ``case``'s pair, evaluated unchanged on ``case`` (None: no pair)."""
+    s = dict(cmp.pairs).get(case)
+    if s is None:
+        return None
+    moved = move_sets(src["controllers"][s]["overrides"], s, case)
+    return {"from": f"{cmp.source}/{s}", **_evaluate(cmp.experiment, case, sets + moved, runs_dir, workers)}
 
 
 def _noise_sets(cmp: Comparison, case: str) -> list[str]:
@@ -204,7 +225,6 @@ def compute_row(cmp: Comparison, runs_dir: Path, workers: int | None = None, tri
     from ..errors import SatexpError
     from . import floor as floor_mod
     from . import set_texts
-    from .tune import tune
 
     store = default_store(runs_dir) if store is None else Path(store)
     sets = set_texts(overrides) + list(cmp.sets)
@@ -215,14 +235,7 @@ def compute_row(cmp: Comparison, runs_dir: Path, workers: int | None = None, tri
             raise SatexpError(f"--rows {cmp.row}: compute its source row first (satexp verdicts --rows {cmp.source})")
     row = load_row(store, cmp.row)
     if row is None or row.get("sets", row.get("overrides")) != sets:
-        ctrl: dict[str, Any] = {}
-        for c in cmp.cases:
-            res = tune(cmp.experiment, cases=[c], trials=trials, overrides=sets, runs_dir=runs_dir,
-                       workers=workers)[c]
-            ctrl[c] = {"study_id": res.study_id, "trials": res.done + res.skipped,
-                       "tuned": res.holdout.to_dict() if res.holdout else None,
-                       "text": res.baseline.to_dict() if res.baseline else None,
-                       "overrides": list(res.overrides)}
+        ctrl = {c: _tuned(cmp, c, sets, trials, runs_dir, workers) for c in cmp.cases}
         fr = floor_mod.floor(cmp.experiment, cases=list(cmp.cases), overrides=sets)
         sol = fr.solution
         row = {"format": "satexp-verdicts-row/2", "row": cmp.row, "experiment": cmp.experiment,
@@ -234,9 +247,7 @@ def compute_row(cmp: Comparison, runs_dir: Path, workers: int | None = None, tri
         for c, s in cmp.pairs:
             d = row["controllers"][c]
             if "unchanged" not in d or d["unchanged"].get("from") != f"{cmp.source}/{s}":
-                moved = _moved(src["controllers"][s]["overrides"], s, c)
-                d["unchanged"] = {"from": f"{cmp.source}/{s}",
-                                  **_evaluate(cmp.experiment, c, sets + moved, runs_dir, workers)}
+                d["unchanged"] = _unchanged(cmp, src, c, sets, runs_dir, workers)
     _save_row(store, row)
     if noise:
         nz = row.setdefault("noise", {})
@@ -244,20 +255,14 @@ def compute_row(cmp: Comparison, runs_dir: Path, workers: int | None = None, tri
             ns = _noise_sets(cmp, c)
             d = nz.get(c)
             if d is None or d.get("noise_sets") != ns:
-                res = tune(cmp.experiment, cases=[c], trials=trials, overrides=sets + ns, runs_dir=runs_dir,
-                           workers=workers)[c]
-                d = {"noise_sets": ns, "study_id": res.study_id, "trials": res.done + res.skipped,
-                     "tuned": res.holdout.to_dict() if res.holdout else None,
-                     "text": res.baseline.to_dict() if res.baseline else None, "overrides": list(res.overrides)}
+                d = {"noise_sets": ns, **_tuned(cmp, c, sets + ns, trials, runs_dir, workers)}
             if "zero_tuned" not in d:
                 d["zero_tuned"] = _evaluate(cmp.experiment, c, sets + ns + row["controllers"][c]["overrides"],
                                             runs_dir, workers)
             if src is not None and "unchanged" not in d:
-                for cc, s in cmp.pairs:
-                    if cc == c:
-                        moved = _moved(src["controllers"][s]["overrides"], s, c)
-                        d["unchanged"] = {"from": f"{cmp.source}/{s}",
-                                          **_evaluate(cmp.experiment, c, sets + ns + moved, runs_dir, workers)}
+                un = _unchanged(cmp, src, c, sets + ns, runs_dir, workers)
+                if un is not None:
+                    d["unchanged"] = un
             nz[c] = d
             _save_row(store, row)
     return row
@@ -481,25 +486,18 @@ def render(store: Path) -> str:
     return "\n".join(lines)
 
 
-_PAT = re.compile(re.escape(BEGIN) + r".*?" + re.escape(END), re.S)
-
-
 def current(doc: Path) -> str | None:
     """The table now in ``doc``, or None."""
-    m = _PAT.search(doc.read_text(encoding="utf-8"))
-    return m.group(0) if m else None
+    from ..experiments.docblock import current as block
+
+    return block(doc, BEGIN, END)
 
 
 def write(doc: Path, store: Path) -> str:
     """Write (or replace) the table in ``doc`` from the rows in ``store``; append it when it has no markers."""
-    table = render(store)
-    text = doc.read_text(encoding="utf-8")
-    if _PAT.search(text):
-        text = _PAT.sub(lambda _m: table, text)
-    else:
-        text = text.rstrip("\n") + "\n\n" + table + "\n"
-    doc.write_text(text, encoding="utf-8")
-    return table
+    from ..experiments.docblock import put
+
+    return put(doc, BEGIN, END, render(store))
 
 
 def verdicts(rows: list[str] | None, runs_dir: Path, doc: Path | None = None, workers: int | None = None,
@@ -554,4 +552,4 @@ def verdicts(rows: list[str] | None, runs_dir: Path, doc: Path | None = None, wo
 
 
 __all__ = ["ACTUATOR_ROWS", "BEGIN", "COMPARISONS", "END", "MAIN", "Comparison", "compute_row", "current",
-           "default_store", "load_row", "render", "tuned_from_rows", "verdicts", "write"]
+           "default_store", "load_row", "move_sets", "render", "tuned_from_rows", "verdicts", "write"]

@@ -182,8 +182,8 @@ def row_sets(store: Path | None, experiment: str, case: str, row: str) -> list[s
 
 
 def moved(sets: list[str], src: str, dst: str) -> list[str]:
-    """Tuned ``case.<src>.KEY=V`` lines moved onto case ``dst`` (a case's tuned gains evaluated unchanged on
-    another case: the nominal actuator's on each actuator model).  A line for a case the sweep does not run
-    would be ignored, so the move is what makes "unchanged" the same gains."""
-    pre = f"case.{src}."
-    return [f"case.{dst}." + x[len(pre):] if x.startswith(pre) else x for x in sets]
+    """Tuned ``case.<src>.KEY=V`` lines moved onto case ``dst`` (:func:`satexp.optimize.verdicts.move_sets`):
+    a case's tuned gains evaluated unchanged on another case (the nominal actuator's on each model)."""
+    from ..optimize.verdicts import move_sets
+
+    return move_sets(sets, src, dst)
